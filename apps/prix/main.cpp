@@ -1,0 +1,40 @@
+#include <algorithm>
+#include <cstdio>
+#include <exception>
+
+#include "prix/core/error.h"
+#include "verb.h"
+
+namespace prix::app {
+std::vector<VerbInfo>& verbs() {
+  static std::vector<VerbInfo> v;
+  return v;
+}
+}  // namespace prix::app
+
+int main(int argc, char** argv) {
+  using namespace prix::app;
+  CLI::App app{"prix: the PRIX camera-only driving planner (C++/LibTorch)"};
+  app.require_subcommand(1);
+  app.set_version_flag("--version", "prix 0.1.0");
+  auto& vs = verbs();
+  std::sort(vs.begin(), vs.end(), [](const VerbInfo& a, const VerbInfo& b) { return a.name < b.name; });
+  std::vector<std::pair<CLI::App*, std::function<int()>>> runs;
+  for (auto& v : vs) {
+    CLI::App* sub = app.add_subcommand(v.name, v.help);
+    runs.emplace_back(sub, v.setup(*sub));
+  }
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  }
+  try {
+    for (auto& [sub, run] : runs)
+      if (sub->parsed()) return run();
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "prix: error: %s\n", e.what());
+    return 1;
+  }
+  return 0;
+}

@@ -1,0 +1,26 @@
+// The `prix` command: one file per verb. Each verb file defines a static `prix::app::Verb`
+// that adds its subcommand to the CLI11 app; main.cpp parses and turns exceptions into one
+// clear error line and a non-zero exit.
+#pragma once
+#include <CLI/CLI.hpp>
+#include <functional>
+#include <string>
+#include <vector>
+
+namespace prix::app {
+
+struct VerbInfo {
+  std::string name, help;
+  // Adds options to `sub` and returns the function to run after parsing (its exit code).
+  std::function<std::function<int()>(CLI::App& sub)> setup;
+};
+
+std::vector<VerbInfo>& verbs();
+
+struct Verb {
+  Verb(std::string name, std::string help, std::function<std::function<int()>(CLI::App&)> setup) {
+    verbs().push_back({std::move(name), std::move(help), std::move(setup)});
+  }
+};
+
+}  // namespace prix::app

@@ -1,0 +1,181 @@
+// The Scene: one planning moment with everything NAVSIM's scene + metric cache carry, whatever
+// its source (synthetic world, NAVSIM/OpenScene, nuScenes, golden scoring cases). Torch-free.
+//
+// Frames and units: global map frame in metres / radians (heading CCW from +x); the ego pose is
+// the REAR-AXLE pose; ego velocity/acceleration are in the EGO frame (x forward, y left); agent
+// velocities are GLOBAL. Times are seconds relative to the current frame unless named *_us.
+#pragma once
+#include <cstdint>
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "prix/geom/types.h"
+
+namespace prix::scene {
+
+// nuPlan Pacifica (navsim-scoring spec §0.1), computed as nuPlan does.
+struct EgoVehicle {
+  static constexpr double kWidth = 1.1485 * 2.0;             // 2.297
+  static constexpr double kFrontLength = 4.049;              // rear axle -> front bumper
+  static constexpr double kRearLength = 1.127;               // rear axle -> rear bumper
+  static constexpr double kLength = 4.049 + 1.127;           // 5.176
+  static constexpr double kHalfLength = kLength / 2.0;       // 2.588
+  static constexpr double kHalfWidth = kWidth / 2.0;         // 1.1485
+  static constexpr double kRearAxleToCenter = kHalfLength - 1.127;  // 1.461
+  static constexpr double kWheelBase = 3.089;
+  static constexpr double kHeight = 1.777;
+};
+
+// Driving command, in NAVSIM's one-hot index order (left, straight, right, unknown).
+enum class DrivingCommand { Left = 0, Straight = 1, Right = 2, Unknown = 3 };
+
+// NAVSIM tracked object types (`gt_names`).
+enum class AgentType { Vehicle, Pedestrian, Bicycle, TrafficCone, Barrier, CzoneSign, GenericObject };
+const char* agent_type_name(AgentType t);          // "vehicle", "pedestrian", ...
+AgentType agent_type_from_name(const std::string& s);  // throws prix::Error
+inline bool is_static_type(AgentType t) {
+  return t == AgentType::TrafficCone || t == AgentType::Barrier || t == AgentType::CzoneSign ||
+         t == AgentType::GenericObject;
+}
+
+struct EgoState {
+  geom::Pose2 rear_axle;     // global
+  double vx = 0, vy = 0;     // ego frame, m/s
+  double ax = 0, ay = 0;     // ego frame, m/s^2
+  int64_t time_us = 0;
+};
+
+struct Agent {
+  std::string token;         // track token, constant over time
+  AgentType type = AgentType::Vehicle;
+  geom::OrientedBox box;     // centre pose global
+  double height = 1.5;
+  double vx = 0, vy = 0;     // global, m/s (ignored for static types)
+};
+
+struct AgentFrame {
+  double t_s = 0;            // relative to the current frame
+  std::vector<Agent> agents;
+};
+
+// ---- map ----
+struct Lane {
+  std::string id;
+  std::string roadblock_id;
+  geom::Polyline centerline;      // baseline path, driving direction
+  geom::Polyline left_boundary, right_boundary;
+  geom::Ring polygon;
+  std::optional<double> speed_limit_mps;
+  int lane_index = 0;             // 0 = leftmost in its roadblock
+};
+
+struct LaneConnector {
+  std::string id;
+  std::string roadblock_connector_id;
+  std::string from_lane_id, to_lane_id;
+  geom::Polyline centerline;
+  geom::Polyline left_boundary, right_boundary;
+  geom::Ring polygon;
+  std::optional<double> speed_limit_mps;
+  DrivingCommand turn = DrivingCommand::Straight;  // informational
+};
+
+struct Roadblock {
+  std::string id;
+  std::vector<std::string> lane_ids;  // left to right
+  geom::Ring polygon;
+};
+
+struct RoadblockConnector {
+  std::string id;
+  std::vector<std::string> lane_connector_ids;
+  std::string from_roadblock_id, to_roadblock_id;
+  std::optional<std::string> intersection_id;
+  geom::Ring polygon;
+};
+
+struct MapArea {  // intersections, walkways, crosswalks, car parks, stop polygons
+  std::string id;
+  geom::Ring polygon;
+};
+
+// Lane markings for rendering (the scorer ignores them).
+struct LaneMarking {
+  geom::Polyline line;
+  bool dashed = false;
+  bool yellow = false;
+};
+
+struct Map {
+  std::string name;
+  std::vector<Lane> lanes;
+  std::vector<LaneConnector> lane_connectors;
+  std::vector<Roadblock> roadblocks;
+  std::vector<RoadblockConnector> roadblock_connectors;
+  std::vector<MapArea> intersections, walkways, crosswalks, carparks, stop_polygons;
+  std::vector<LaneMarking> markings;
+
+  const Lane* find_lane(const std::string& id) const;
+  const LaneConnector* find_connector(const std::string& id) const;
+  const Roadblock* find_roadblock(const std::string& id) const;
+  const RoadblockConnector* find_roadblock_connector(const std::string& id) const;
+};
+
+struct TrafficLight {
+  std::string lane_connector_id;
+  bool red = false;
+};
+
+// One camera of the rig with its image.
+struct Camera {
+  std::string name;            // "cam_l0", "cam_f0", "cam_r0"
+  int width = 0, height = 0;   // image size in pixels
+  double fx = 0, fy = 0, cx = 0, cy = 0;  // intrinsics (pixels)
+  // sensor -> ego (rear axle) extrinsics: rotation (row-major 3x3) and translation (m).
+  // Camera axes: x right, y down, z forward (OpenCV convention).
+  double rotation[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};
+  double translation[3] = {0, 0, 0};
+  std::string image_path;            // on disk (may be empty if in memory)
+  std::vector<uint8_t> image_rgb;    // H*W*3 RGB, empty if not loaded
+};
+
+struct Scene {
+  std::string token;
+  std::string log_name;
+  std::string scenario;        // world scenario kind / free text
+  std::string weather;         // world weather, informational
+
+  // Ego states of all frames (NAVSIM: 4 history + 10 future at 2 Hz), current = ego[current_index].
+  std::vector<EgoState> ego;
+  int current_index = 3;
+  double frame_interval_s = 0.5;
+
+  // Agents per time step (relative times). For world/NAVSIM scenes one frame per ego frame;
+  // golden cases may give 10 Hz frames from t = 0 on.
+  std::vector<AgentFrame> agent_frames;
+  double agent_rate_hz = 2.0;
+
+  // Traffic-light states per ego frame (same indexing as `ego`); golden cases hold one frame.
+  std::vector<std::vector<TrafficLight>> traffic_lights;
+
+  Map map;
+  std::vector<std::string> route_roadblock_ids;  // roadblocks and roadblock connectors, in order
+  geom::Polyline route_centerline;               // optional, global frame
+  DrivingCommand command = DrivingCommand::Unknown;
+
+  std::vector<Camera> cameras;                   // current frame: l0, f0, r0
+
+  // Optional trajectory carried by the source (golden cases): ego frame at t=0, 8x(x,y,h).
+  std::vector<geom::Pose2> trajectory;
+  double trajectory_interval_s = 0.5;
+
+  const EgoState& current() const { return ego.at(current_index); }
+  // Future ego poses relative to the current rear-axle pose (NAVSIM get_future_trajectory).
+  std::vector<geom::Pose2> future_trajectory(int num_poses = 8) const;
+  // Agent frame closest to relative time t (nullptr if none).
+  const AgentFrame* agents_at(double t_s) const;
+};
+
+}  // namespace prix::scene
