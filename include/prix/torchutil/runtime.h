@@ -1,0 +1,15 @@
+// Process-wide runtime setup: seeds and thread counts. Debian's LibTorch defaults to one
+// intra-op thread, so every entry point calls set_threads explicitly (default = all cores).
+#pragma once
+#include <cstdint>
+
+namespace prix {
+
+// Seeds torch's CPU (and CUDA, if present) generators. Logged by callers.
+void seed_everything(uint64_t seed);
+
+// n <= 0 means all cores. Returns the count in effect.
+int set_threads(int n);
+int hardware_threads();
+
+}  // namespace prix
