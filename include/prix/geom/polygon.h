@@ -1,0 +1,76 @@
+// Polygon operations through the thread-safe GEOS C API (one GEOS context per thread).
+// Predicates follow GEOS semantics: intersects counts touching, contains excludes the boundary.
+// Rings may be open or closed; they are closed when converted.
+#pragma once
+#include <memory>
+#include <vector>
+
+#include "prix/geom/types.h"
+
+typedef struct GEOSGeom_t GEOSGeometry;
+
+namespace prix::geom {
+
+// An owned GEOS geometry (polygon, multipolygon, linestring, point, ...).
+class Geometry {
+ public:
+  Geometry() = default;
+  explicit Geometry(GEOSGeometry* g);
+  Geometry(Geometry&&) noexcept;
+  Geometry& operator=(Geometry&&) noexcept;
+  Geometry(const Geometry&) = delete;
+  Geometry& operator=(const Geometry&) = delete;
+  ~Geometry();
+  GEOSGeometry* get() const { return g_; }
+  GEOSGeometry* release() {
+    GEOSGeometry* g = g_;
+    g_ = nullptr;
+    return g;
+  }
+  bool empty() const;
+  explicit operator bool() const { return g_ != nullptr; }
+
+ private:
+  GEOSGeometry* g_ = nullptr;
+};
+
+Geometry make_polygon(const Ring& ring);
+Geometry make_linestring(const Polyline& line);
+Geometry make_point(const Vec2& p);
+Geometry make_box(double xmin, double ymin, double xmax, double ymax);
+
+bool intersects(const Geometry& a, const Geometry& b);
+bool contains(const Geometry& a, const Geometry& b);  // b strictly inside a (GEOS contains)
+bool covers(const Geometry& a, const Geometry& b);
+double area(const Geometry& g);
+double distance(const Geometry& a, const Geometry& b);
+Geometry union_all(const std::vector<Ring>& rings);            // unary union
+Geometry intersection(const Geometry& a, const Geometry& b);
+Geometry buffer(const Geometry& g, double width, int quadsegs = 16);
+// A prepared geometry for many repeated predicate queries against the same polygon.
+class Prepared {
+ public:
+  explicit Prepared(Geometry g);
+  ~Prepared();
+  Prepared(const Prepared&) = delete;
+  Prepared& operator=(const Prepared&) = delete;
+  bool contains_point(const Vec2& p) const;   // strict interior
+  bool covers_point(const Vec2& p) const;     // interior or boundary
+  bool intersects(const Geometry& g) const;
+  bool covers(const Geometry& g) const;
+  const Geometry& geometry() const { return g_; }
+
+ private:
+  Geometry g_;
+  const void* prep_ = nullptr;
+};
+
+// Exterior rings of a polygon / multipolygon (holes are dropped), closed.
+std::vector<Ring> exterior_rings(const Geometry& g);
+
+// Convenience on rings.
+bool rings_intersect(const Ring& a, const Ring& b);
+double ring_area(const Ring& r);          // absolute area
+bool ring_contains_point(const Ring& r, const Vec2& p);
+
+}  // namespace prix::geom

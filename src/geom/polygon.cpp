@@ -1,0 +1,166 @@
+#include "prix/geom/polygon.h"
+
+#include <geos_c.h>
+
+#include <cstdarg>
+#include <cstdio>
+#include <string>
+
+#include "prix/core/error.h"
+
+namespace prix::geom {
+
+namespace {
+
+
+// One GEOS context per thread (the *_r API is thread-safe only with distinct handles).
+struct Ctx {
+  GEOSContextHandle_t h;
+  Ctx() {
+    h = GEOS_init_r();
+    GEOSContext_setErrorMessageHandler_r(h, [](const char*, void*) {}, nullptr);
+    GEOSContext_setNoticeMessageHandler_r(h, [](const char*, void*) {}, nullptr);
+  }
+  ~Ctx() { GEOS_finish_r(h); }
+};
+GEOSContextHandle_t ctx() {
+  thread_local Ctx c;
+  return c.h;
+}
+
+GEOSCoordSequence* seq(const std::vector<Vec2>& pts, bool close) {
+  const bool need = close && !pts.empty() && (pts.front().x != pts.back().x || pts.front().y != pts.back().y);
+  const unsigned n = (unsigned)pts.size() + (need ? 1 : 0);
+  GEOSCoordSequence* s = GEOSCoordSeq_create_r(ctx(), n, 2);
+  for (unsigned i = 0; i < pts.size(); ++i) GEOSCoordSeq_setXY_r(ctx(), s, i, pts[i].x, pts[i].y);
+  if (need) GEOSCoordSeq_setXY_r(ctx(), s, n - 1, pts[0].x, pts[0].y);
+  return s;
+}
+Geometry checked(GEOSGeometry* g, const char* what) {
+  if (!g) throw Error(std::string("GEOS failed: ") + what);
+  return Geometry(g);
+}
+bool pred(char r, const char* what) {
+  if (r == 2) throw Error(std::string("GEOS predicate failed: ") + what);
+  return r == 1;
+}
+}  // namespace
+
+Geometry::Geometry(GEOSGeometry* g) : g_(g) {}
+Geometry::Geometry(Geometry&& o) noexcept : g_(o.g_) { o.g_ = nullptr; }
+Geometry& Geometry::operator=(Geometry&& o) noexcept {
+  if (this != &o) {
+    if (g_) GEOSGeom_destroy_r(ctx(), g_);
+    g_ = o.g_;
+    o.g_ = nullptr;
+  }
+  return *this;
+}
+Geometry::~Geometry() {
+  if (g_) GEOSGeom_destroy_r(ctx(), g_);
+}
+bool Geometry::empty() const { return !g_ || GEOSisEmpty_r(ctx(), g_) == 1; }
+
+Geometry make_polygon(const Ring& ring) {
+  if (ring.size() < 3) return checked(GEOSGeom_createEmptyPolygon_r(ctx()), "empty polygon");
+  GEOSGeometry* shell = GEOSGeom_createLinearRing_r(ctx(), seq(ring, true));
+  if (!shell) throw Error("GEOS: invalid ring");
+  return checked(GEOSGeom_createPolygon_r(ctx(), shell, nullptr, 0), "polygon");
+}
+Geometry make_linestring(const Polyline& line) {
+  if (line.size() < 2) return checked(GEOSGeom_createEmptyLineString_r(ctx()), "empty line");
+  return checked(GEOSGeom_createLineString_r(ctx(), seq(line, false)), "linestring");
+}
+Geometry make_point(const Vec2& p) { return checked(GEOSGeom_createPointFromXY_r(ctx(), p.x, p.y), "point"); }
+Geometry make_box(double x0, double y0, double x1, double y1) {
+  return make_polygon({{x0, y0}, {x1, y0}, {x1, y1}, {x0, y1}});
+}
+
+bool intersects(const Geometry& a, const Geometry& b) { return pred(GEOSIntersects_r(ctx(), a.get(), b.get()), "intersects"); }
+bool contains(const Geometry& a, const Geometry& b) { return pred(GEOSContains_r(ctx(), a.get(), b.get()), "contains"); }
+bool covers(const Geometry& a, const Geometry& b) { return pred(GEOSCovers_r(ctx(), a.get(), b.get()), "covers"); }
+double area(const Geometry& g) {
+  double a = 0;
+  if (!GEOSArea_r(ctx(), g.get(), &a)) throw Error("GEOS area failed");
+  return a;
+}
+double distance(const Geometry& a, const Geometry& b) {
+  double d = 0;
+  if (!GEOSDistance_r(ctx(), a.get(), b.get(), &d)) throw Error("GEOS distance failed");
+  return d;
+}
+Geometry union_all(const std::vector<Ring>& rings) {
+  std::vector<GEOSGeometry*> parts;
+  for (auto& r : rings) {
+    if (r.size() < 3) continue;
+    Geometry p = make_polygon(r);
+    // Repair self-touching rings so the union never throws on slightly bad input.
+    if (GEOSisValid_r(ctx(), p.get()) != 1) p = checked(GEOSMakeValid_r(ctx(), p.get()), "make valid");
+    parts.push_back(p.release());
+  }
+  // NB: ownership of the parts moves into the collection.
+  GEOSGeometry* coll = GEOSGeom_createCollection_r(ctx(), GEOS_GEOMETRYCOLLECTION, parts.data(), (unsigned)parts.size());
+  Geometry c = checked(coll, "collection");
+  return checked(GEOSUnaryUnion_r(ctx(), c.get()), "union");
+}
+Geometry intersection(const Geometry& a, const Geometry& b) {
+  return checked(GEOSIntersection_r(ctx(), a.get(), b.get()), "intersection");
+}
+Geometry buffer(const Geometry& g, double width, int quadsegs) {
+  return checked(GEOSBuffer_r(ctx(), g.get(), width, quadsegs), "buffer");
+}
+
+Prepared::Prepared(Geometry g) : g_(std::move(g)) { prep_ = GEOSPrepare_r(ctx(), g_.get()); }
+Prepared::~Prepared() {
+  if (prep_) GEOSPreparedGeom_destroy_r(ctx(), (const GEOSPreparedGeometry*)prep_);
+}
+bool Prepared::contains_point(const Vec2& p) const {
+  Geometry pt = make_point(p);
+  return pred(GEOSPreparedContains_r(ctx(), (const GEOSPreparedGeometry*)prep_, pt.get()), "contains");
+}
+bool Prepared::covers_point(const Vec2& p) const {
+  Geometry pt = make_point(p);
+  return pred(GEOSPreparedCovers_r(ctx(), (const GEOSPreparedGeometry*)prep_, pt.get()), "covers");
+}
+bool Prepared::intersects(const Geometry& g) const {
+  return pred(GEOSPreparedIntersects_r(ctx(), (const GEOSPreparedGeometry*)prep_, g.get()), "intersects");
+}
+bool Prepared::covers(const Geometry& g) const {
+  return pred(GEOSPreparedCovers_r(ctx(), (const GEOSPreparedGeometry*)prep_, g.get()), "covers");
+}
+
+namespace {
+Ring ring_of(const GEOSGeometry* lr) {
+  Ring r;
+  const GEOSCoordSequence* s = GEOSGeom_getCoordSeq_r(ctx(), lr);
+  unsigned n = 0;
+  GEOSCoordSeq_getSize_r(ctx(), s, &n);
+  for (unsigned i = 0; i < n; ++i) {
+    double x, y;
+    GEOSCoordSeq_getXY_r(ctx(), s, i, &x, &y);
+    r.push_back({x, y});
+  }
+  return r;
+}
+void collect(const GEOSGeometry* g, std::vector<Ring>& out) {
+  const int t = GEOSGeomTypeId_r(ctx(), g);
+  if (t == GEOS_POLYGON) {
+    if (GEOSisEmpty_r(ctx(), g) != 1) out.push_back(ring_of(GEOSGetExteriorRing_r(ctx(), g)));
+  } else if (t == GEOS_MULTIPOLYGON || t == GEOS_GEOMETRYCOLLECTION) {
+    const int n = GEOSGetNumGeometries_r(ctx(), g);
+    for (int i = 0; i < n; ++i) collect(GEOSGetGeometryN_r(ctx(), g, i), out);
+  }
+}
+}  // namespace
+
+std::vector<Ring> exterior_rings(const Geometry& g) {
+  std::vector<Ring> out;
+  if (g) collect(g.get(), out);
+  return out;
+}
+
+bool rings_intersect(const Ring& a, const Ring& b) { return intersects(make_polygon(a), make_polygon(b)); }
+double ring_area(const Ring& r) { return area(make_polygon(r)); }
+bool ring_contains_point(const Ring& r, const Vec2& p) { return contains(make_polygon(r), make_point(p)); }
+
+}  // namespace prix::geom
