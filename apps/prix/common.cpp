@@ -1,0 +1,45 @@
+#include "common.h"
+
+#include <unistd.h>
+
+#include <filesystem>
+
+#include "prix/core/atomic_file.h"
+#include "prix/core/error.h"
+#include "prix/model/weights.h"
+#include "prix/torchutil/runtime.h"
+
+namespace prix::app {
+
+namespace fs = std::filesystem;
+
+std::string resolve_model_config(const std::string& arg) {
+  if (file_exists(arg)) return arg;
+  std::vector<fs::path> roots = {fs::current_path()};
+  char buf[4096];
+  ssize_t n = ::readlink("/proc/self/exe", buf, sizeof buf - 1);
+  if (n > 0) {
+    buf[n] = 0;
+    fs::path exe(buf);
+    roots.push_back(exe.parent_path().parent_path());  // build/prix -> repo root
+    roots.push_back(exe.parent_path());
+  }
+  for (auto& r : roots) {
+    for (auto cand : {r / "configs" / "model" / (arg + ".yaml"), r / "configs" / "model" / arg})
+      if (fs::exists(cand)) return cand.string();
+  }
+  throw FileError(arg, "no such model config (give a YAML path or a preset name from configs/model/)");
+}
+
+model::PrixModel make_model(const std::string& config_arg, const std::string& weights, model::ModelConfig* cfg_out) {
+  auto cfg = model::load_model_config(resolve_model_config(config_arg));
+  model::PrixModel m(cfg);
+  if (!weights.empty()) model::load_weights(weights, *m);
+  m->eval();
+  if (cfg_out) *cfg_out = cfg;
+  return m;
+}
+
+int setup_threads(int threads) { return set_threads(threads); }
+
+}  // namespace prix::app

@@ -1,0 +1,21 @@
+// Helpers shared by the verbs: config lookup, model construction, thread setup.
+#pragma once
+#include <memory>
+#include <string>
+
+#include "prix/model/config.h"
+#include "prix/model/prix_model.h"
+
+namespace prix::app {
+
+// A model config path, or a preset name ("prix-tiny") looked up in ./configs/model and in the
+// configs/ folder next to the executable's source tree.
+std::string resolve_model_config(const std::string& arg);
+
+// Builds the model from a config (and weights, if given), in eval mode, with `threads` set.
+model::PrixModel make_model(const std::string& config_arg, const std::string& weights, model::ModelConfig* cfg_out);
+
+// Sets torch's intra-op threads (<= 0: all cores) and returns the count.
+int setup_threads(int threads);
+
+}  // namespace prix::app

@@ -1,0 +1,107 @@
+// `_trajectory_head`: DiffusionDrive's truncated-diffusion planner as PRIX uses it (spec §5.3).
+// Shapes: K anchors/modes (20), T poses (8), E = d_model (256), grid G [B,E,gh,gw].
+#pragma once
+#include <torch/nn/module.h>
+#include <torch/nn/modules/container/modulelist.h>
+#include <torch/nn/modules/container/sequential.h>
+#include <torch/nn/modules/dropout.h>
+#include <torch/nn/modules/linear.h>
+#include <torch/nn/modules/normalization.h>
+#include <torch/nn/pimpl.h>
+
+#include <optional>
+
+#include "prix/model/config.h"
+#include "prix/model/diffusion.h"
+#include "prix/model/layers.h"
+
+namespace prix::model {
+
+// How inference draws the diffusion noise eps [B,K,T,2].
+enum class NoiseMode { Zero, Gaussian };
+
+struct HeadInputs {
+  torch::Tensor grid;         // planner grid G [B,E,gh,gw]
+  torch::Tensor agents_query; // [B,A,E]
+  torch::Tensor ego_query;    // [B,1,E]
+};
+
+struct HeadOutput {
+  torch::Tensor trajectory;   // [B,T,3]
+  torch::Tensor modes;        // [B,K,T,3] (K = 1 for single-mode heads)
+  torch::Tensor scores;       // [B,K]
+  std::vector<torch::Tensor> layer_trajectories, layer_scores;  // per refinement layer
+};
+
+// Inference shortcuts (each exact; see docs/runtime.md). The faithful path has all false.
+struct HeadFastPath {
+  bool cache_value_proj = false;   // value_proj(G) once per frame instead of once per step
+  bool skip_last_ddim = false;     // the final DDIM update's result is never used
+};
+
+// Deformable-style single-head point sampler on G.
+class GridSampleCrossBEVAttentionImpl : public torch::nn::Module {
+ public:
+  GridSampleCrossBEVAttentionImpl(int64_t dim, int64_t num_points, double dropout);
+  // f [B,K,E], points [B,K,T,2] metres (x fwd, y left), value = value_proj(G) [B,E,gh,gw]
+  torch::Tensor forward(const torch::Tensor& f, const torch::Tensor& points, const torch::Tensor& value);
+  torch::nn::Linear attention_weights{nullptr}, output_proj{nullptr};
+  torch::nn::Dropout dropout{nullptr};
+  torch::nn::Sequential value_proj{nullptr};
+};
+TORCH_MODULE(GridSampleCrossBEVAttention);
+
+class DiffDecoderLayerImpl : public torch::nn::Module {
+ public:
+  DiffDecoderLayerImpl(const ModelConfig& cfg);
+  // Returns (reg [B,K,T,3], cls [B,K]); `value` = cross_bev_attention.value_proj(G) (may be cached).
+  std::pair<torch::Tensor, torch::Tensor> forward(torch::Tensor f, const torch::Tensor& points,
+                                                  const torch::Tensor& value, const HeadInputs& in,
+                                                  const torch::Tensor& time_embed);
+  GridSampleCrossBEVAttention cross_bev_attention{nullptr};
+  MultiheadAttention cross_agent_attention{nullptr}, cross_ego_attention{nullptr};
+  torch::nn::Sequential ffn{nullptr};
+  torch::nn::LayerNorm norm1{nullptr}, norm2{nullptr}, norm3{nullptr};
+  torch::nn::Sequential scale_shift_mlp{nullptr};  // time_modulation.scale_shift_mlp
+  torch::nn::Sequential plan_cls_branch{nullptr}, plan_reg_branch{nullptr};  // task_decoder.*
+  torch::nn::Dropout dropout{nullptr}, dropout1{nullptr};
+  int64_t num_poses;
+};
+TORCH_MODULE(DiffDecoderLayer);
+
+class DiffusionTrajectoryHeadImpl : public torch::nn::Module {
+ public:
+  explicit DiffusionTrajectoryHeadImpl(const ModelConfig& cfg);
+
+  // Training pass: t ~ U{0..49} (torch::randint) then eps ~ N(0,I) (torch::randn), unless given.
+  HeadOutput forward_train(const HeadInputs& in, const torch::Tensor& t_override = {},
+                           const torch::Tensor& noise_override = {});
+  // Inference (spec §5.3): truncate-noise at t=8, denoise at timesteps 10 and 0, argmax mode.
+  // `noise` [B,K,T,2] overrides the mode; else Zero -> eps = 0, Gaussian -> torch::randn.
+  HeadOutput forward_test(const HeadInputs& in, NoiseMode mode, const torch::Tensor& noise = {},
+                          const HeadFastPath& fast = {});
+
+  torch::Tensor trajectory_features(const torch::Tensor& points);  // [B,K,T,2] m -> [B,K,E]
+  torch::Tensor time_embedding(const torch::Tensor& t);            // [B] -> [B,1,E]
+
+  ModelConfig cfg;
+  DdimSchedule schedule;
+  torch::Tensor plan_anchor;  // [K,T,2], requires_grad = false
+  torch::nn::Sequential plan_anchor_encoder{nullptr}, time_mlp{nullptr};
+  torch::nn::ModuleList diff_layers{nullptr};  // registered as diff_decoder.layers
+
+ private:
+  std::vector<std::pair<torch::Tensor, torch::Tensor>> run_decoder(const torch::Tensor& f, const torch::Tensor& points,
+                                                                   const HeadInputs& in, const torch::Tensor& temb,
+                                                                   const std::vector<torch::Tensor>* values);
+};
+TORCH_MODULE(DiffusionTrajectoryHead);
+
+// A deterministic default anchor set [K,T,2]: constant-speed, constant-curvature arcs. Used by
+// `weights init` until k-means anchors (`prix anchors`) are loaded; official checkpoints carry theirs.
+torch::Tensor default_anchors(int64_t K, int64_t T);
+
+// Mode selection shared by every head: reg [B,K,T,3], cls [B,K] -> reg[argmax cls] [B,T,3].
+torch::Tensor select_best_mode(const torch::Tensor& reg, const torch::Tensor& cls);
+
+}  // namespace prix::model

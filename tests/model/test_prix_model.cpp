@@ -1,0 +1,289 @@
+// The assembled model: parameter counts to the unit, official state-dict names, output shapes of
+// every preset, save/load round trip, determinism, gradients, bad weight files.
+#include <gtest/gtest.h>
+#include <torch/torch.h>
+
+#include <fstream>
+#include <sstream>
+
+#include "prix/core/atomic_file.h"
+#include "prix/core/error.h"
+#include "prix/model/prix_model.h"
+#include "prix/model/weights.h"
+#include "test_model_helpers.h"
+
+using namespace prix;
+using namespace prix::model;
+
+namespace {
+std::string tmp_path(const std::string& name) { return ::testing::TempDir() + "/" + name; }
+PrixOutputs run(PrixModel& m, int B, NoiseMode mode = NoiseMode::Zero, uint64_t seed = 1) {
+  const auto& c = m->config();
+  torch::manual_seed(seed);
+  auto cam = torch::rand({B, 3, c.image_h, c.image_w});
+  auto st = torch::randn({B, c.status_dim});
+  ForwardOptions o;
+  o.noise = mode;
+  torch::NoGradGuard g;
+  return m->forward(cam, st, o);
+}
+}  // namespace
+
+TEST(ParameterCounts, OfficialVariantsToTheUnit) {
+  // spec prix-model.md §10 / Appendix C (they count the frozen 20x8x2 anchors).
+  const std::vector<std::pair<std::string, int64_t>> want = {{"prix", 37521231},        {"prix-sa256", 32237391},
+                                                             {"prix-sa768", 45950799},  {"prix-separate", 38726799},
+                                                             {"prix-nocart", 30098319}};
+  for (auto& [name, n] : want) {
+    PrixModel m(preset(name));
+    EXPECT_EQ(count_parameters(*m), n) << name;
+    EXPECT_EQ(count_parameters(*m, true), n - 320) << name << " (anchors are frozen)";
+  }
+}
+
+TEST(ParameterCounts, PerModuleOfMainModel) {
+  PrixModel m(preset("prix"));
+  EXPECT_EQ(count_parameters(*m->_backbone), 28814272);
+  EXPECT_EQ(count_parameters(*m->_backbone->encoder), 21284672);
+  EXPECT_EQ(count_parameters(*m->_backbone->shared_cart), 6436864);
+  EXPECT_EQ(count_parameters(*m->_tf_decoder), 3160320);
+  EXPECT_EQ(count_parameters(*m->_agent_head), 268550);
+  EXPECT_EQ(count_parameters(*m->diffusion_head), 4950658);
+  EXPECT_EQ(count_parameters(*m->bev_proj), 82688);
+  EXPECT_EQ(count_parameters(*m->_bev_semantic_head), 37383);
+}
+
+TEST(ParameterCounts, AlternativeHeadsMatchPaperSizes) {
+  // Paper: PRIX-mlp 33M, PRIX-t 35M, PRIX-ls 34M (rounded to millions).
+  for (auto [name, millions] : std::vector<std::pair<std::string, int>>{{"prix-mlp", 33}, {"prix-transformer", 35}, {"prix-lstm", 34}}) {
+    PrixModel m(preset(name));
+    EXPECT_EQ((int)std::lround(count_parameters(*m) / 1e6), millions) << name << ": " << count_parameters(*m);
+  }
+}
+
+TEST(StateDict, NamesAndShapesMatchSpecAppendixA) {
+  std::ifstream f(std::string(PRIX_SOURCE_DIR) + "/tests/fixtures/prix_state_dict.txt");
+  ASSERT_TRUE(f.good());
+  std::vector<std::string> want;
+  std::string line;
+  while (std::getline(f, line))
+    if (!line.empty() && line[0] != '#') want.push_back(line);
+  ASSERT_EQ(want.size(), 442u);
+  PrixModel m(preset("prix"));
+  std::vector<std::string> got;
+  for (auto& [n, t] : state_dict(*m)) {
+    std::string s = n + " [";
+    for (int64_t i = 0; i < t.dim(); ++i) s += (i ? "," : "") + std::to_string(t.size(i));
+    got.push_back(s + "]");
+  }
+  ASSERT_EQ(got.size(), want.size());
+  for (size_t i = 0; i < want.size(); ++i) EXPECT_EQ(got[i], want[i]) << "entry " << i;
+}
+
+TEST(StateDict, VariantEntryCounts) {
+  // Appendix B: separate SA 531 entries, no CaRT 391, shared 256/768 442.
+  EXPECT_EQ(state_dict(*PrixModel(preset("prix-separate"))).size(), 531u);
+  EXPECT_EQ(state_dict(*PrixModel(preset("prix-nocart"))).size(), 391u);
+  EXPECT_EQ(state_dict(*PrixModel(preset("prix-sa256"))).size(), 442u);
+}
+
+TEST(Initialisation, SpecSection7Rules) {
+  PrixModel m(preset("prix"));
+  auto& l0 = *m->diffusion_head->diff_layers[0]->as<DiffDecoderLayerImpl>();
+  EXPECT_EQ(l0.cross_bev_attention->attention_weights->weight.abs().sum().item<float>(), 0.f);
+  EXPECT_EQ(l0.cross_bev_attention->attention_weights->bias.abs().sum().item<float>(), 0.f);
+  EXPECT_EQ(l0.cross_bev_attention->output_proj->bias.abs().sum().item<float>(), 0.f);
+  auto cls_bias = l0.plan_cls_branch[6]->as<torch::nn::LinearImpl>()->bias;
+  EXPECT_NEAR(cls_bias.item<float>(), -4.59512, 1e-5);
+  EXPECT_EQ(m->_backbone->shared_cart->pos_emb.abs().sum().item<float>(), 0.f);
+  // Embeddings are N(0,1): the std of 257x256 samples is close to 1.
+  EXPECT_NEAR(m->_keyval_embedding->weight.std().item<float>(), 1.0, 0.02);
+  EXPECT_FALSE(m->diffusion_head->plan_anchor.requires_grad());
+}
+
+TEST(Forward, EveryPresetHasTheContractShapes) {
+  for (std::string name : {"prix", "prix-sa256", "prix-sa768", "prix-separate", "prix-nocart", "prix-r50", "prix-mlp",
+                           "prix-transformer", "prix-lstm", "prix-tiny"}) {
+    auto cfg = preset(name);
+    PrixModel m(cfg);
+    m->eval();
+    auto o = run(m, 2);
+    const int64_t K = cfg.planner == "diffusion" ? cfg.num_anchors : 1;
+    EXPECT_EQ(o.trajectory.sizes(), (std::vector<int64_t>{2, 8, 3})) << name;
+    EXPECT_EQ(o.trajectory_modes.sizes(), (std::vector<int64_t>{2, K, 8, 3})) << name;
+    EXPECT_EQ(o.trajectory_scores.sizes(), (std::vector<int64_t>{2, K})) << name;
+    EXPECT_EQ(o.agent_states.sizes(), (std::vector<int64_t>{2, 30, 5})) << name;
+    EXPECT_EQ(o.agent_labels.sizes(), (std::vector<int64_t>{2, 30})) << name;
+    EXPECT_EQ(o.bev_semantic_map.sizes(), (std::vector<int64_t>{2, 7, cfg.bev_h, cfg.bev_w})) << name;
+    EXPECT_TRUE(torch::isfinite(o.trajectory).all().item<bool>()) << name;
+    // heading in (-pi, pi), agent xy within +-32 m (tanh bounds)
+    EXPECT_LE(o.trajectory.select(-1, 2).abs().max().item<float>(), (float)M_PI) << name;
+    EXPECT_LE(o.agent_states.narrow(-1, 0, 2).abs().max().item<float>(), 32.f) << name;
+  }
+}
+
+TEST(Forward, MainModelIntermediateShapesMatchSpecTable) {
+  PrixModel m(preset("prix"));
+  m->eval();
+  torch::NoGradGuard g;
+  auto e = m->encode(torch::rand({1, 3, 256, 1024}), torch::zeros({1, 8}));
+  EXPECT_EQ(e.c5.sizes(), (std::vector<int64_t>{1, 512, 8, 32}));
+  EXPECT_EQ(e.p3.sizes(), (std::vector<int64_t>{1, 64, 64, 64}));
+  EXPECT_EQ(e.keyval.sizes(), (std::vector<int64_t>{1, 257, 256}));
+  EXPECT_EQ(e.grid.sizes(), (std::vector<int64_t>{1, 256, 64, 64}));
+  EXPECT_EQ(e.traj_query.sizes(), (std::vector<int64_t>{1, 1, 256}));
+  EXPECT_EQ(e.agents_query.sizes(), (std::vector<int64_t>{1, 30, 256}));
+}
+
+TEST(Forward, OutputIsTheArgmaxModeOfTheLastLayer) {
+  PrixModel m(preset("prix-tiny"));
+  m->eval();
+  auto o = run(m, 3);
+  auto idx = o.trajectory_scores.argmax(-1);
+  for (int b = 0; b < 3; ++b)
+    EXPECT_TRUE(torch::equal(o.trajectory[b], o.trajectory_modes[b][idx[b].item<int64_t>()]));
+}
+
+TEST(Forward, DeterministicModeIsIdenticalTwiceAndEqualsExplicitZeroNoise) {
+  PrixModel m(preset("prix"));
+  m->eval();
+  auto a = run(m, 1), b = run(m, 1);
+  EXPECT_TRUE(torch::equal(a.trajectory, b.trajectory));
+  EXPECT_TRUE(torch::equal(a.trajectory_modes, b.trajectory_modes));
+  EXPECT_TRUE(torch::equal(a.bev_semantic_map, b.bev_semantic_map));
+  torch::manual_seed(1);
+  auto cam = torch::rand({1, 3, 256, 1024});
+  auto st = torch::randn({1, 8});
+  ForwardOptions o;
+  o.noise_tensor = torch::zeros({1, 20, 8, 2});
+  torch::NoGradGuard g;
+  auto c = m->forward(cam, st, o);
+  EXPECT_TRUE(torch::equal(a.trajectory_modes, c.trajectory_modes));
+}
+
+TEST(Forward, GaussianModeIsSeededAndDiffersFromZeroNoise) {
+  PrixModel m(preset("prix-tiny"));
+  m->eval();
+  // Make the head depend on its input points so that noise matters.
+  auto a = run(m, 1, NoiseMode::Gaussian, 5), b = run(m, 1, NoiseMode::Gaussian, 5), z = run(m, 1, NoiseMode::Zero, 5);
+  EXPECT_TRUE(torch::equal(a.trajectory_modes, b.trajectory_modes));
+  EXPECT_FALSE(torch::equal(a.trajectory_modes, z.trajectory_modes));
+}
+
+TEST(Forward, FastPathEqualsFaithfulPath) {
+  PrixModel m(preset("prix-tiny"));
+  m->eval();
+  torch::manual_seed(2);
+  auto cam = torch::rand({2, 3, 128, 512});
+  auto st = torch::randn({2, 8});
+  torch::NoGradGuard g;
+  ForwardOptions plain, fast;
+  fast.fast.cache_value_proj = true;
+  fast.fast.skip_last_ddim = true;
+  auto a = m->forward(cam, st, plain), b = m->forward(cam, st, fast);
+  EXPECT_TRUE(torch::allclose(a.trajectory, b.trajectory, 1e-6, 1e-6));
+  EXPECT_TRUE(torch::allclose(a.trajectory_scores, b.trajectory_scores, 1e-6, 1e-6));
+}
+
+TEST(Training, EveryTrainableParameterReceivesAGradient) {
+  PrixModel m(preset("prix"));
+  m->train();
+  torch::manual_seed(0);
+  auto o = m->forward(torch::rand({2, 3, 256, 1024}), torch::randn({2, 8}));
+  ASSERT_EQ(o.layer_trajectories.size(), 2u);
+  ASSERT_EQ(o.layer_scores.size(), 2u);
+  EXPECT_EQ(o.layer_trajectories[0].sizes(), (std::vector<int64_t>{2, 20, 8, 3}));
+  torch::Tensor loss = o.agent_states.abs().mean() + o.agent_labels.mean() + o.bev_semantic_map.abs().mean();
+  for (size_t i = 0; i < 2; ++i) loss = loss + o.layer_trajectories[i].abs().mean() + o.layer_scores[i].mean();
+  loss.backward();
+  int missing = 0;
+  for (auto& p : m->named_parameters()) {
+    if (!p.value().requires_grad()) continue;
+    if (!p.value().grad().defined() || p.value().grad().abs().sum().item<double>() == 0.0) {
+      ++missing;
+      ADD_FAILURE() << "no gradient: " << p.key();
+    }
+  }
+  EXPECT_EQ(missing, 0);
+}
+
+TEST(Training, InjectedTimestepsAndNoiseAreReproducible) {
+  PrixModel m(preset("prix-tiny"));
+  m->train();
+  torch::manual_seed(9);
+  auto cam = torch::rand({2, 3, 128, 512});
+  auto st = torch::randn({2, 8});
+  ForwardOptions o;
+  o.timesteps = torch::tensor({3, 40}, torch::kLong);
+  o.noise_tensor = torch::randn({2, 20, 8, 2});
+  // Dropout draws randomness too: compare with dropout off.
+  for (auto& mod : m->modules())
+    if (auto* d = mod->as<torch::nn::DropoutImpl>()) d->options.p(0.0);
+  auto a = m->forward(cam, st, o), b = m->forward(cam, st, o);
+  EXPECT_TRUE(torch::equal(a.layer_trajectories[1], b.layer_trajectories[1]));
+}
+
+TEST(Weights, SaveLoadRoundTripIsBitExact) {
+  auto cfg = preset("prix");
+  torch::manual_seed(1);
+  PrixModel a(cfg);
+  const std::string p = tmp_path("roundtrip.safetensors");
+  save_weights(p, *a, cfg, {{"seed", "1"}});
+  torch::manual_seed(2);
+  PrixModel b(cfg);
+  std::map<std::string, std::string> md;
+  load_weights(p, *b, &md);
+  EXPECT_EQ(md["format"], kWeightsFormat);
+  EXPECT_EQ(model_config_from_yaml(md["model_config"], "meta").cart_dim, 512);
+  auto sa = state_dict(*a), sb = state_dict(*b);
+  ASSERT_EQ(sa.size(), sb.size());
+  for (size_t i = 0; i < sa.size(); ++i) EXPECT_TRUE(torch::equal(sa[i].second, sb[i].second)) << sa[i].first;
+  a->eval(), b->eval();
+  EXPECT_TRUE(torch::equal(run(a, 1).trajectory, run(b, 1).trajectory));
+}
+
+TEST(Weights, LightningPrefixesAreStripped) {
+  auto cfg = preset("prix-tiny");
+  PrixModel a(cfg), b(cfg);
+  NamedTensors t;
+  for (auto& [n, v] : state_dict(*a)) t.emplace_back("agent._transfuser_model." + n, v);
+  load_state_dict(*b, t, "test");
+  EXPECT_TRUE(torch::equal(a->_keyval_embedding->weight, b->_keyval_embedding->weight));
+}
+
+TEST(Weights, BadFilesGiveClearErrors) {
+  auto cfg = preset("prix-tiny");
+  PrixModel m(cfg);
+  const std::string good = tmp_path("good.safetensors");
+  save_weights(good, *m, cfg);
+  const std::string bytes = read_file(good);
+  auto expect_error = [&](const std::string& path, const std::string& needle) {
+    try {
+      load_weights(path, *m);
+      ADD_FAILURE() << "no error for " << path;
+    } catch (const prix::Error& e) {
+      EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find(path), std::string::npos) << "error must name the file: " << e.what();
+    }
+  };
+  const std::string trunc = tmp_path("trunc.safetensors");
+  write_file_atomic(trunc, bytes.substr(0, bytes.size() / 2));
+  expect_error(trunc, "truncated");
+  const std::string tiny = tmp_path("tiny.safetensors");
+  write_file_atomic(tiny, bytes.substr(0, 5));
+  expect_error(tiny, "not a safetensors file");
+  expect_error(tmp_path("does-not-exist.safetensors"), "no such file");
+  // Wrong shapes: weights of another preset.
+  auto other = preset("prix");
+  PrixModel big(other);
+  const std::string wrong = tmp_path("wrong.safetensors");
+  save_weights(wrong, *big, other);
+  expect_error(wrong, "shape mismatch");
+  // Missing keys: drop the anchors.
+  NamedTensors t;
+  for (auto& [n, v] : state_dict(*m))
+    if (n != "_trajectory_head.plan_anchor") t.emplace_back(n, v);
+  const std::string missing = tmp_path("missing.safetensors");
+  save_tensors(missing, t);
+  expect_error(missing, "missing key '_trajectory_head.plan_anchor'");
+}
