@@ -181,3 +181,53 @@ TEST(KMeans, DeterministicPerSeedAndHandCase) {
   opt.k = 5;
   EXPECT_THROW(prix::train::kmeans(x, 4, 1, opt), prix::Error);
 }
+
+// ---- anchors (torch) ----
+#include <torch/torch.h>
+#include <unistd.h>
+
+#include <filesystem>
+
+#include "prix/train/anchors.h"
+
+TEST(Anchors, ThreeManoeuvresGiveThreeSortedAnchorsAndRoundTrip) {
+  // 90 trajectories of 8 poses: straight, left and right arcs with small noise. Anchors must be
+  // the three means, sorted by the last waypoint's y (right < straight < left).
+  torch::manual_seed(0);
+  const int T = 8;
+  auto traj = torch::zeros({90, T, 3});
+  for (int i = 0; i < 90; ++i) {
+    const double turn = (i % 3 == 0) ? 0.0 : (i % 3 == 1 ? 1.0 : -1.0);
+    for (int t = 0; t < T; ++t) {
+      traj[i][t][0] = 2.0 * (t + 1);
+      traj[i][t][1] = turn * 0.15 * (t + 1) * (t + 1);
+      traj[i][t][2] = 0.3;  // heading is ignored
+    }
+  }
+  traj.slice(2, 0, 2) += 0.01 * torch::randn({90, T, 2});
+  prix::train::KMeansOptions opt;
+  opt.k = 3;
+  opt.seed = 1;
+  prix::train::KMeansResult info;
+  const auto a = prix::train::compute_anchors(traj, opt, &info);
+  ASSERT_EQ(a.sizes(), torch::IntArrayRef({3, T, 2}));
+  EXPECT_EQ(a.scalar_type(), torch::kFloat);
+  for (int j = 0; j < 3; ++j) {
+    const double turn = j - 1.0;  // sorted: right, straight, left
+    for (int t = 0; t < T; ++t) {
+      EXPECT_NEAR(a[j][t][0].item<double>(), 2.0 * (t + 1), 0.01);
+      EXPECT_NEAR(a[j][t][1].item<double>(), turn * 0.15 * (t + 1) * (t + 1), 0.01);
+    }
+  }
+  EXPECT_EQ(info.labels[0], 1);
+  EXPECT_EQ(info.labels[1], 2);
+  EXPECT_EQ(info.labels[2], 0);
+  const auto p = std::filesystem::temp_directory_path() / ("prix_anchors_" + std::to_string(getpid()) + ".safetensors");
+  prix::train::save_anchors(p.string(), a, {{"seed", "1"}});
+  EXPECT_TRUE(torch::equal(prix::train::load_anchors(p.string()), a));
+  std::filesystem::remove(p);
+  EXPECT_THROW(prix::train::load_trajectories("/nonexistent", "train"), prix::Error);
+  prix::train::set_trajectory_source([&](const std::string&, const std::string&) { return traj; });
+  EXPECT_TRUE(torch::equal(prix::train::load_trajectories("x", "train"), traj));
+  prix::train::set_trajectory_source({});
+}

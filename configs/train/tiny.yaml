@@ -1,0 +1,40 @@
+# prix-tiny on a 2-core CPU in minutes (the demo). Same losses as the official recipe; a short
+# warm-up + cosine over the few epochs, gradient clipping for stability at small batch.
+epochs: 12
+batch_size: 8
+seed: 0
+val_every_epochs: 4
+checkpoint_every_epochs: 1
+log_every_steps: 5
+max_steps_per_epoch: 0
+mixed_precision: false
+anchors: ""
+optimizer:
+  lr: 1.0e-3
+  weight_decay: 1.0e-4
+  betas: [0.9, 0.999]
+  eps: 1.0e-8
+  encoder_lr_mult: 1.0
+  encoder_prefix: "_backbone.encoder."
+  grad_clip_norm: 5.0
+  grad_accum_steps: 1
+schedule:
+  type: warmup_cos
+  warmup_epochs: 1
+  cosine_epochs: 0       # = epochs
+  min_lr: 1.0e-5
+  milestones: [8]
+  gamma: 0.1
+loss:
+  trajectory_weight: 12.0
+  agent_class_weight: 10.0
+  agent_box_weight: 1.0
+  bev_semantic_weight: 14.0
+  trajectory_cls_weight: 10.0
+  trajectory_reg_weight: 8.0
+  focal_gamma: 2.0
+  focal_alpha: 0.25
+data:
+  num_workers: 2
+  prefetch_batches: 2
+  feature_cache: ""

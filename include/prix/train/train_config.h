@@ -1,0 +1,51 @@
+// The training recipe (configs/train/*.yaml), loaded in one place through ConfigReader: unknown
+// keys and out-of-range values are errors. Layout:
+//
+//   epochs, batch_size (per process), seed, val_every_epochs, checkpoint_every_epochs,
+//   log_every_steps, max_steps_per_epoch (0 = all), mixed_precision, anchors (path or "")
+//   optimizer: {lr, weight_decay, betas: [b1, b2], eps, encoder_lr_mult, encoder_prefix,
+//               grad_clip_norm, grad_accum_steps}
+//   schedule:  {type: warmup_cos|multistep|constant, warmup_epochs, cosine_epochs, min_lr,
+//               milestones: [..], gamma}
+//   loss:      {trajectory_weight, agent_class_weight, agent_box_weight, bev_semantic_weight,
+//               trajectory_cls_weight, trajectory_reg_weight, focal_gamma, focal_alpha}
+//   data:      {num_workers, prefetch_batches, feature_cache (path or "")}
+#pragma once
+#include <cstdint>
+#include <string>
+
+#include "prix/core/config.h"
+#include "prix/train/losses.h"
+#include "prix/train/optim.h"
+
+namespace prix::train {
+
+struct DataLoaderConfig {
+  int num_workers = 2;
+  int prefetch_batches = 2;
+  std::string feature_cache;  // "" = no cache
+};
+
+struct TrainConfig {
+  int epochs = 100;
+  int batch_size = 64;  // per process; global = batch_size · world_size · grad_accum_steps
+  uint64_t seed = 0;
+  int val_every_epochs = 1;   // 0 = never
+  int checkpoint_every_epochs = 1;
+  int log_every_steps = 10;
+  int max_steps_per_epoch = 0;  // 0 = the whole split
+  bool mixed_precision = false;  // autocast where the device supports it (CUDA)
+  std::string anchors;           // anchors.safetensors for plan_anchor ("" = keep the model's)
+  OptimConfig optim;
+  ScheduleConfig schedule;
+  LossConfig loss;
+  DataLoaderConfig data;
+
+  static TrainConfig from_reader(ConfigReader& r);  // calls r.finish()
+  static TrainConfig from_file(const std::string& path);
+  static TrainConfig from_string(const std::string& yaml, const std::string& source = "<string>");
+  // The effective config, loadable by from_string (written next to every run's outputs).
+  std::string to_yaml() const;
+};
+
+}  // namespace prix::train
