@@ -23,13 +23,18 @@ ConfigReader ConfigReader::from_string(const std::string& yaml, const std::strin
   }
 }
 
-bool ConfigReader::has(const std::string& key) const { return node_ && node_.IsMap() && node_[key]; }
+bool ConfigReader::has(const std::string& key) const {
+  if (!node_ || !node_.IsMap()) return false;
+  const YAML::Node& cn = node_;
+  return (bool)cn[key];
+}
 
-YAML::Node ConfigReader::take(const std::string& key) {
+std::optional<YAML::Node> ConfigReader::take(const std::string& key) {
   used_.insert(key);
-  if (!node_ || !node_.IsMap()) return YAML::Node();
-  YAML::Node n = node_[key];
-  if (!n || n.IsNull()) return YAML::Node();
+  if (!node_ || !node_.IsMap()) return std::nullopt;
+  const YAML::Node& cn = node_;  // const lookup: operator[] on a non-const node would insert the key
+  YAML::Node n = cn[key];
+  if (!n.IsDefined() || n.IsNull()) return std::nullopt;
   return n;
 }
 
@@ -43,8 +48,8 @@ void ConfigReader::get_choice(const std::string& key, std::string& out, const st
 }
 
 ConfigReader ConfigReader::child(const std::string& key) {
-  YAML::Node n = take(key);
-  return ConfigReader(n, source_, field(key));
+  auto n = take(key);
+  return ConfigReader(n ? *n : YAML::Node(), source_, field(key));
 }
 
 void ConfigReader::finish() const {

@@ -16,9 +16,10 @@ TEST(Ddim, ScheduleMatchesSpecTable) {
   // spec prix-model.md §5.3 table + Appendix C (t = 9)
   for (Row r : {Row{8, 0.9990022, 0.9995009, 0.0315886}, Row{9, 0.9988772, 0.9994385, 0.0335078},
                 Row{10, 0.9987493, 0.9993744, 0.0353650}, Row{49, 0.9911162, 0.9955482, 0.0942538}}) {
-    EXPECT_NEAR(s.alpha_bar(r.t), r.abar, 6e-8) << "t=" << r.t;
-    EXPECT_NEAR(std::sqrt(s.alpha_bar(r.t)), r.sq, 6e-8) << "t=" << r.t;
-    EXPECT_NEAR(std::sqrt(1 - s.alpha_bar(r.t)), r.sq1, 6e-7) << "t=" << r.t;
+    // The table has 7 decimals; float32 arithmetic adds ~6e-8.
+    EXPECT_NEAR(s.alpha_bar(r.t), r.abar, 1.1e-7) << "t=" << r.t;
+    EXPECT_NEAR(std::sqrt(s.alpha_bar(r.t)), r.sq, 1.1e-7) << "t=" << r.t;
+    EXPECT_NEAR(std::sqrt(1 - s.alpha_bar(r.t)), r.sq1, 1e-6) << "t=" << r.t;
   }
   EXPECT_DOUBLE_EQ(s.alpha_bar(-1), 1.0);  // set_alpha_to_one
   // beta_0 = 1e-4 exactly -> abar_0 = 0.9999

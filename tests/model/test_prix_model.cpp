@@ -188,6 +188,14 @@ TEST(Forward, FastPathEqualsFaithfulPath) {
 TEST(Training, EveryTrainableParameterReceivesAGradient) {
   PrixModel m(preset("prix"));
   m->train();
+  // timm's zero_init_last starts every block's last BN gamma at 0, which blocks the gradient of
+  // the block's inner layers at step 0 exactly (as in any from-scratch timm ResNet). Set the
+  // gammas to 1 (as in a pretrained encoder) so that the test checks the graph, not the init.
+  {
+    torch::NoGradGuard g;
+    for (auto& p : m->named_parameters())
+      if (p.key().find(".bn") != std::string::npos && p.key().find(".weight") != std::string::npos) p.value().fill_(1.0);
+  }
   torch::manual_seed(0);
   auto o = m->forward(torch::rand({2, 3, 256, 1024}), torch::randn({2, 8}));
   ASSERT_EQ(o.layer_trajectories.size(), 2u);

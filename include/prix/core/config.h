@@ -25,12 +25,12 @@ class ConfigReader {
   // Reads key into out if present (keeps the default otherwise).
   template <class T>
   void get(const std::string& key, T& out) {
-    YAML::Node n = take(key);
+    std::optional<YAML::Node> n = take(key);
     if (!n) return;
     try {
-      out = n.as<T>();
+      out = n->as<T>();
     } catch (const YAML::Exception&) {
-      throw ConfigError(source_, field(key), "cannot read '" + YAML::Dump(n) + "' as the expected type");
+      throw ConfigError(source_, field(key), "cannot read '" + YAML::Dump(*n) + "' as the expected type");
     }
   }
   // Same, with an inclusive range check.
@@ -53,7 +53,8 @@ class ConfigReader {
   std::string field(const std::string& key) const { return prefix_.empty() ? key : prefix_ + "." + key; }
 
  private:
-  YAML::Node take(const std::string& key);
+  // The value of key, or nullopt if absent or null. Never inserts into the node.
+  std::optional<YAML::Node> take(const std::string& key);
   template <class T>
   static std::string to_str(const T& v) {
     if constexpr (std::is_arithmetic_v<T>) return std::to_string(v);
