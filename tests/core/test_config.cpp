@@ -1,0 +1,65 @@
+#include <gtest/gtest.h>
+
+#include "prix/core/atomic_file.h"
+#include "prix/core/config.h"
+
+using namespace prix;
+
+namespace {
+struct Cfg {
+  int n = 3;
+  double rate_hz = 2.0;
+  std::string mode = "a";
+  int inner_k = 1;
+};
+Cfg load(const std::string& yaml) {
+  Cfg c;
+  auto r = ConfigReader::from_string(yaml, "test.yaml");
+  r.get("n", c.n, 1, 10);
+  r.get("rate_hz", c.rate_hz);
+  r.get_choice("mode", c.mode, {"a", "b"});
+  auto in = r.child("inner");
+  in.get("k", c.inner_k);
+  in.finish();
+  r.finish();
+  return c;
+}
+std::string error_of(const std::string& yaml) {
+  try {
+    load(yaml);
+  } catch (const Error& e) {
+    return e.what();
+  }
+  return "";
+}
+}  // namespace
+
+TEST(Config, DefaultsKeptAndValuesRead) {
+  auto c = load("");
+  EXPECT_EQ(c.n, 3);
+  EXPECT_EQ(c.mode, "a");
+  c = load("n: 7\nrate_hz: 10\nmode: b\ninner: {k: 5}\n");
+  EXPECT_EQ(c.n, 7);
+  EXPECT_DOUBLE_EQ(c.rate_hz, 10.0);
+  EXPECT_EQ(c.mode, "b");
+  EXPECT_EQ(c.inner_k, 5);
+}
+
+TEST(Config, UnknownKeysAndBadValuesAreErrorsNamingTheField) {
+  EXPECT_EQ(error_of("nn: 3\n"), "test.yaml: nn: unknown key");
+  EXPECT_EQ(error_of("inner: {j: 3}\n"), "test.yaml: inner.j: unknown key");
+  EXPECT_NE(error_of("n: 11\n").find("test.yaml: n: value 11 is outside [1, 10]"), std::string::npos);
+  EXPECT_NE(error_of("n: abc\n").find("test.yaml: n: cannot read"), std::string::npos);
+  EXPECT_NE(error_of("mode: c\n").find("unknown value 'c' (valid: a, b)"), std::string::npos);
+  EXPECT_NE(error_of("n: [1\n").find("invalid YAML"), std::string::npos);
+  EXPECT_NE(error_of("- 1\n- 2\n").find("expected a mapping"), std::string::npos);
+}
+
+TEST(AtomicFile, WritesCompletelyOrNotAtAll) {
+  const std::string p = ::testing::TempDir() + "/sub/dir/file.txt";
+  write_file_atomic(p, std::string("hello"));
+  EXPECT_EQ(read_file(p), "hello");
+  EXPECT_THROW(write_file_atomic(p, [](std::ostream&) { throw Error("writer failed"); }), Error);
+  EXPECT_EQ(read_file(p), "hello");  // the old content survives a failed write
+  EXPECT_THROW(read_file(::testing::TempDir() + "/missing"), FileError);
+}
