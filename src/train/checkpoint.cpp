@@ -10,6 +10,7 @@
 
 #include "prix/core/error.h"
 #include "prix/core/safetensors.h"
+#include "prix/model/weights.h"
 #include "prix/train/optim.h"
 
 namespace prix::train {
@@ -19,6 +20,7 @@ std::map<std::string, std::string> to_meta(const CheckpointInfo& i) {
   std::map<std::string, std::string> m = {{"format", "prix-checkpoint"},
                                           {"format_version", std::to_string(i.format_version)},
                                           {"config", i.config_yaml},
+                                          {"model_config", i.model_config_yaml},
                                           {"seed", std::to_string(i.seed)},
                                           {"git_revision", i.git_revision},
                                           {"epoch", std::to_string(i.epoch)},
@@ -48,6 +50,7 @@ CheckpointInfo from_meta(const std::map<std::string, std::string>& m, const std:
                               " is newer than this build understands (" + std::to_string(kCheckpointFormatVersion) + ")");
   i.config_yaml = get("config");
   i.git_revision = get("git_revision");
+  if (auto it = m.find("model_config"); it != m.end()) i.model_config_yaml = it->second;
   for (auto& [k, v] : m)
     if (k.rfind("extra.", 0) == 0) i.extra[k.substr(6)] = v;
   return i;
@@ -63,9 +66,8 @@ std::string optimizer_path(const std::string& p) {
 }
 
 NamedTensors model_state(const torch::nn::Module& model) {
-  NamedTensors out;
-  for (auto& kv : model.named_parameters(true)) out.emplace_back(kv.key(), kv.value().detach().cpu().clone());
-  for (auto& kv : model.named_buffers(true)) out.emplace_back(kv.key(), kv.value().detach().cpu().clone());
+  NamedTensors out = model::state_dict(model);
+  for (auto& [n, t] : out) t = t.detach().cpu().clone();
   return out;
 }
 

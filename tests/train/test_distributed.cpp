@@ -45,7 +45,7 @@ std::pair<torch::Tensor, torch::Tensor> dataset() {
 }
 
 // Runs kSteps of AdamW with the given per-process batch on the sampler's indices; returns weights.
-prix::NamedTensors train(Distributed& dist, int batch, uint64_t init_seed) {
+prix::NamedTensors train(Distributed& dist, int batch, uint64_t init_seed, bool reduce = true) {
   torch::manual_seed(init_seed);
   Mlp net;
   dist.broadcast_module(*net);  // ranks start from rank 0's weights whatever their seed
@@ -67,7 +67,9 @@ prix::NamedTensors train(Distributed& dist, int batch, uint64_t init_seed) {
     const auto sel = torch::tensor(bi, torch::kLong);
     const auto loss = (net->forward(x.index_select(0, sel)) - y.index_select(0, sel)).pow(2).mean();
     loss.backward();
-    opt.step_micro([&] { dist.all_reduce_gradients(ps); });
+    opt.step_micro([&] {
+      if (reduce) dist.all_reduce_gradients(ps);
+    });
   }
   return model_state(*net);
 }
@@ -127,21 +129,24 @@ TEST(DistWorker, Run) {
   auto dist = Distributed::from_env();
   ASSERT_TRUE(dist->active());
   EXPECT_NEAR(dist->mean(static_cast<double>(dist->rank())), 0.5, 1e-15);
-  const auto w = train(*dist, kPerRankBatch, /*init_seed=*/100 + dist->rank());
+  // PRIX_DIST_TEST_NO_REDUCE: the negative control, without the gradient all-reduce.
+  const bool reduce = std::getenv("PRIX_DIST_TEST_NO_REDUCE") == nullptr;
+  const auto w = train(*dist, kPerRankBatch, /*init_seed=*/100 + dist->rank(), reduce);
   prix::save_tensors(std::string(out) + "/rank" + std::to_string(dist->rank()) + ".safetensors", w);
   dist->barrier();
 }
 
-TEST(Distributed, TwoProcessesMatchOneProcessOnTheCombinedBatch) {
-  const auto dir = std::filesystem::temp_directory_path() / ("prix_dist_" + std::to_string(getpid()));
-  std::filesystem::create_directories(dir);
+namespace {
+// Runs the DistWorker.Run test in kWorld child processes of this binary; true if all exit 0.
+bool run_workers(const std::filesystem::path& dir, bool reduce) {
   const int port = free_port();
   std::vector<pid_t> kids;
   for (int r = 0; r < kWorld; ++r) {
     const pid_t pid = fork();
-    ASSERT_GE(pid, 0);
+    if (pid < 0) return false;
     if (pid == 0) {
       setenv("PRIX_DIST_TEST_OUT", dir.c_str(), 1);
+      if (!reduce) setenv("PRIX_DIST_TEST_NO_REDUCE", "1", 1);
       setenv("WORLD_SIZE", std::to_string(kWorld).c_str(), 1);
       setenv("RANK", std::to_string(r).c_str(), 1);
       setenv("LOCAL_RANK", std::to_string(r).c_str(), 1);
@@ -152,29 +157,39 @@ TEST(Distributed, TwoProcessesMatchOneProcessOnTheCombinedBatch) {
     }
     kids.push_back(pid);
   }
-  // Wait up to 90 s for both.
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(90);
-  std::vector<int> status(kWorld, -1);
+  std::vector<int> status(kids.size(), -1);
   size_t done = 0;
   while (done < kids.size() && std::chrono::steady_clock::now() < deadline) {
     for (size_t i = 0; i < kids.size(); ++i) {
-      if (status[i] != -1) continue;
       int st = 0;
-      if (waitpid(kids[i], &st, WNOHANG) == kids[i]) {
+      if (status[i] == -1 && waitpid(kids[i], &st, WNOHANG) == kids[i]) {
         status[i] = st;
         ++done;
       }
     }
     std::this_thread::sleep_for(std::chrono::milliseconds(50));
   }
-  for (size_t i = 0; i < kids.size(); ++i)
+  bool ok = true;
+  for (size_t i = 0; i < kids.size(); ++i) {
     if (status[i] == -1) {
       kill(kids[i], SIGKILL);
       waitpid(kids[i], nullptr, 0);
+      ADD_FAILURE() << "rank " << i << " timed out";
+      ok = false;
+    } else if (!(WIFEXITED(status[i]) && WEXITSTATUS(status[i]) == 0)) {
+      ADD_FAILURE() << "rank " << i << " exit status " << status[i];
+      ok = false;
     }
-  for (int r = 0; r < kWorld; ++r)
-    ASSERT_TRUE(WIFEXITED(status[r]) && WEXITSTATUS(status[r]) == 0) << "rank " << r << " status " << status[r];
+  }
+  return ok;
+}
+}  // namespace
 
+TEST(Distributed, TwoProcessesMatchOneProcessOnTheCombinedBatch) {
+  const auto dir = std::filesystem::temp_directory_path() / ("prix_dist_" + std::to_string(getpid()));
+  std::filesystem::create_directories(dir);
+  ASSERT_TRUE(run_workers(dir, /*reduce=*/true));
   auto one = Distributed::init(DistEnv{});
   const auto ref = train(*one, kPerRankBatch * kWorld, /*init_seed=*/100);
   const auto w0 = prix::load_tensors((dir / "rank0.safetensors").string());
@@ -184,10 +199,15 @@ TEST(Distributed, TwoProcessesMatchOneProcessOnTheCombinedBatch) {
     EXPECT_TRUE(torch::equal(w0[i].second, w1[i].second)) << "ranks differ at " << w0[i].first;
     EXPECT_TRUE(torch::allclose(w0[i].second, ref[i].second, 1e-10, 1e-12))
         << w0[i].first << " max diff " << (w0[i].second - ref[i].second).abs().max().item<double>();
-    // and the run really moved the weights
   }
   torch::manual_seed(100);
   Mlp init;
   EXPECT_GT((model_state(*init)[0].second - ref[0].second).abs().max().item<double>(), 1e-3);
+  // Negative control: without the all-reduce the ranks drift apart and miss the reference.
+  ASSERT_TRUE(run_workers(dir, /*reduce=*/false));
+  const auto n0 = prix::load_tensors((dir / "rank0.safetensors").string());
+  const auto n1 = prix::load_tensors((dir / "rank1.safetensors").string());
+  EXPECT_FALSE(torch::allclose(n0[0].second, n1[0].second, 1e-10, 1e-12));
+  EXPECT_FALSE(torch::allclose(n0[0].second, ref[0].second, 1e-10, 1e-12));
   std::filesystem::remove_all(dir);
 }

@@ -220,6 +220,7 @@ TEST(Checkpoint, SaveLoadResumesBitExactly) {
   train_steps(a, oa, 3);
   CheckpointInfo info;
   info.config_yaml = "epochs: 10\n";
+  info.model_config_yaml = "num_anchors: 20\n";
   info.seed = 7;
   info.epoch = 1;
   info.step = oa.steps();
@@ -238,6 +239,7 @@ TEST(Checkpoint, SaveLoadResumesBitExactly) {
   EXPECT_EQ(got.epoch, 1);
   EXPECT_EQ(got.step, 3);
   EXPECT_EQ(got.config_yaml, "epochs: 10\n");
+  EXPECT_EQ(got.model_config_yaml, "num_anchors: 20\n");
   EXPECT_EQ(got.git_revision, "abc123");
   EXPECT_EQ(got.extra.at("note"), "x");
   EXPECT_EQ(ob.steps(), 3);

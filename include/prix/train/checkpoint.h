@@ -1,9 +1,11 @@
 // Training checkpoints: two safetensors files written atomically (temp file + rename).
 //
 //   <path>                      model weights by their official names (parameters and buffers,
-//                               exactly model.named_parameters() + named_buffers()), and a
+//                               PyTorch state_dict order via model::state_dict), and a
 //                               `__metadata__` with format "prix-checkpoint", format_version,
-//                               config (YAML), seed, git_revision, epoch, step, plus `extra`.
+//                               config (train YAML), model_config (model YAML, the key
+//                               model::save_weights uses, so model::load_weights reads it too),
+//                               seed, git_revision, epoch, step, plus "extra.<key>" entries.
 //   <path minus .safetensors>.optim.safetensors
 //                               AdamW state per parameter name (see TrainOptimizer::
 //                               state_tensors), the CPU RNG state ("__rng__.cpu", uint8), and the
@@ -28,7 +30,8 @@ constexpr int kCheckpointFormatVersion = 1;
 
 struct CheckpointInfo {
   int format_version = kCheckpointFormatVersion;
-  std::string config_yaml;  // effective model + train config
+  std::string config_yaml;        // effective train config (TrainConfig::to_yaml)
+  std::string model_config_yaml;  // effective model config (ModelConfig::to_yaml); may be empty
   uint64_t seed = 0;
   std::string git_revision;  // filled by save_checkpoint from git_revision() when empty
   int64_t epoch = 0;         // epochs completed
@@ -39,7 +42,7 @@ struct CheckpointInfo {
 // "run/epoch_3.safetensors" -> "run/epoch_3.optim.safetensors".
 std::string optimizer_path(const std::string& weights_path);
 
-// Parameters then buffers, by name, detached CPU copies.
+// Parameters and buffers by name in PyTorch state_dict order, detached CPU copies.
 NamedTensors model_state(const torch::nn::Module& model);
 // Copies tensors into the model by name. strict: every model entry must be present and every
 // file entry must exist in the model, with equal shapes (else prix::Error listing them).
