@@ -1,0 +1,711 @@
+#include "prix/eval/pdm_closed.h"
+
+#include <algorithm>
+#include <cmath>
+#include <deque>
+#include <limits>
+#include <queue>
+#include <set>
+#include <unordered_map>
+#include <unordered_set>
+
+#include "prix/core/error.h"
+#include "prix/eval/scorer.h"
+
+namespace prix::eval {
+namespace {
+using scene::Scene;
+
+// Baseline path as nuPlan's discrete path: heading to the next vertex, last copies the previous.
+std::vector<geom::Pose2> discrete_path(const geom::Polyline& pl) {
+  std::vector<geom::Pose2> out(pl.size());
+  for (size_t i = 0; i < pl.size(); ++i) {
+    out[i].x = pl[i].x;
+    out[i].y = pl[i].y;
+    if (i + 1 < pl.size())
+      out[i].heading = std::atan2(pl[i + 1].y - pl[i].y, pl[i + 1].x - pl[i].x);
+    else if (i > 0)
+      out[i].heading = out[i - 1].heading;
+  }
+  return out;
+}
+
+long long id_num(const std::string& s) {
+  try {
+    return std::stoll(s);
+  } catch (...) {
+    return 0;
+  }
+}
+
+// Graph view of the map used by route correction and the lane search.
+struct Graph {
+  const scene::Map& m;
+  explicit Graph(const scene::Map& map) : m(map) {}
+  bool is_block(const std::string& id) const { return m.find_roadblock(id) || m.find_roadblock_connector(id); }
+  const geom::Ring* block_polygon(const std::string& id) const {
+    if (auto* r = m.find_roadblock(id)) return &r->polygon;
+    if (auto* r = m.find_roadblock_connector(id)) return &r->polygon;
+    return nullptr;
+  }
+  std::vector<std::string> interior(const std::string& id) const {
+    std::vector<std::string> v;
+    if (auto* r = m.find_roadblock(id)) v = r->lane_ids;
+    if (auto* r = m.find_roadblock_connector(id)) v = r->lane_connector_ids;
+    std::stable_sort(v.begin(), v.end(), [](auto& a, auto& b) { return id_num(a) < id_num(b); });
+    return v;
+  }
+  std::vector<std::string> outgoing_blocks(const std::string& id) const {
+    std::vector<std::string> v;
+    if (m.find_roadblock(id)) {
+      for (auto& c : m.roadblock_connectors)
+        if (c.from_roadblock_id == id) v.push_back(c.id);
+    } else if (auto* c = m.find_roadblock_connector(id)) {
+      v.push_back(c->to_roadblock_id);
+    }
+    std::stable_sort(v.begin(), v.end(), [](auto& a, auto& b) { return id_num(a) < id_num(b); });
+    return v;
+  }
+  std::vector<std::string> incoming_blocks(const std::string& id) const {
+    std::vector<std::string> v;
+    if (m.find_roadblock(id)) {
+      for (auto& c : m.roadblock_connectors)
+        if (c.to_roadblock_id == id) v.push_back(c.id);
+    } else if (auto* c = m.find_roadblock_connector(id)) {
+      v.push_back(c->from_roadblock_id);
+    }
+    std::stable_sort(v.begin(), v.end(), [](auto& a, auto& b) { return id_num(a) < id_num(b); });
+    return v;
+  }
+  const geom::Polyline* lane_centerline(const std::string& id) const {
+    if (auto* l = m.find_lane(id)) return &l->centerline;
+    if (auto* c = m.find_connector(id)) return &c->centerline;
+    return nullptr;
+  }
+  const geom::Ring* lane_polygon(const std::string& id) const {
+    if (auto* l = m.find_lane(id)) return &l->polygon;
+    if (auto* c = m.find_connector(id)) return &c->polygon;
+    return nullptr;
+  }
+  std::string lane_block(const std::string& id) const {
+    if (auto* l = m.find_lane(id)) return l->roadblock_id;
+    if (auto* c = m.find_connector(id)) return c->roadblock_connector_id;
+    return "";
+  }
+  std::optional<double> lane_speed(const std::string& id) const {
+    if (auto* l = m.find_lane(id)) return l->speed_limit_mps;
+    if (auto* c = m.find_connector(id)) return c->speed_limit_mps;
+    return std::nullopt;
+  }
+  std::vector<std::string> lane_outgoing(const std::string& id) const {
+    std::vector<std::string> v;
+    if (m.find_lane(id)) {
+      for (auto& c : m.lane_connectors)
+        if (c.from_lane_id == id) v.push_back(c.id);
+    } else if (auto* c = m.find_connector(id)) {
+      v.push_back(c->to_lane_id);
+    }
+    std::stable_sort(v.begin(), v.end(), [](auto& a, auto& b) { return id_num(a) < id_num(b); });
+    return v;
+  }
+};
+
+// BFS over roadblocks (forward: outgoing, backward: incoming). Returns path start..target.
+bool bfs_blocks(const Graph& g, const std::string& start, const std::vector<std::string>& targets, bool forward,
+                int max_depth, std::vector<std::string>& path) {
+  std::set<std::string> tset(targets.begin(), targets.end());
+  std::deque<std::pair<std::string, int>> q;
+  std::unordered_map<std::string, std::string> parent;
+  std::unordered_set<std::string> seen{start};
+  q.push_back({start, 0});
+  while (!q.empty()) {
+    auto [cur, depth] = q.front();
+    q.pop_front();
+    if (cur != start && tset.count(cur)) {
+      path.clear();
+      for (std::string x = cur;; x = parent[x]) {
+        path.push_back(x);
+        if (x == start) break;
+      }
+      std::reverse(path.begin(), path.end());
+      if (!forward) std::reverse(path.begin(), path.end());
+      return true;
+    }
+    if (depth >= max_depth) continue;
+    for (auto& n : forward ? g.outgoing_blocks(cur) : g.incoming_blocks(cur)) {
+      if (seen.count(n)) continue;
+      seen.insert(n);
+      parent[n] = cur;
+      q.push_back({n, depth + 1});
+    }
+  }
+  return false;
+}
+
+double nearest_vertex(const geom::Polyline& pl, double x, double y, size_t& idx) {
+  double best = std::numeric_limits<double>::infinity();
+  idx = 0;
+  for (size_t i = 0; i < pl.size(); ++i) {
+    double dx = pl[i].x - x, dy = pl[i].y - y;
+    double d = std::sqrt(dx * dx + dy * dy);
+    if (d < best) {
+      best = d;
+      idx = i;
+    }
+  }
+  return best;
+}
+}  // namespace
+
+std::vector<std::string> correct_route(const Scene& sc) {
+  Graph g(sc.map);
+  // load_route_dicts: dedupe keeping order, keep only known blocks
+  std::vector<std::string> route;
+  {
+    std::unordered_set<std::string> seen;
+    for (auto& id : sc.route_roadblock_ids)
+      if (!seen.count(id) && g.is_block(id)) {
+        seen.insert(id);
+        route.push_back(id);
+      }
+  }
+  if (route.empty()) throw Error("route has no known roadblocks");
+  const auto& ego = sc.current().rear_axle;
+  // Current roadblock candidates within a 1 m box of the rear axle.
+  std::vector<std::string> cands;
+  geos::Geom box = geos::polygon({{ego.x - 1, ego.y - 1}, {ego.x + 1, ego.y - 1}, {ego.x + 1, ego.y + 1}, {ego.x - 1, ego.y + 1}});
+  auto consider = [&](const std::string& id, const geom::Ring& poly) {
+    if (poly.size() < 3) return;
+    geos::Geom p = geos::polygon(poly);
+    if (geos::intersects(p.get(), box.get())) cands.push_back(id);
+  };
+  std::vector<const scene::Roadblock*> rbs;
+  for (auto& r : sc.map.roadblocks) rbs.push_back(&r);
+  std::stable_sort(rbs.begin(), rbs.end(), [](auto* a, auto* b) { return id_num(a->id) < id_num(b->id); });
+  std::vector<const scene::RoadblockConnector*> rbcs;
+  for (auto& r : sc.map.roadblock_connectors) rbcs.push_back(&r);
+  std::stable_sort(rbcs.begin(), rbcs.end(), [](auto* a, auto* b) { return id_num(a->id) < id_num(b->id); });
+  for (auto* r : rbs) consider(r->id, r->polygon);
+  for (auto* r : rbcs) consider(r->id, r->polygon);
+  if (cands.empty()) {
+    geos::Geom pt = geos::point(ego.x, ego.y);
+    auto nearest = [&](auto& list) {
+      double best = std::numeric_limits<double>::infinity();
+      std::string id;
+      for (auto* r : list) {
+        if (r->polygon.size() < 3) continue;
+        geos::Geom p = geos::polygon(r->polygon);
+        double d = geos::distance(p.get(), pt.get());
+        if (d < best) {
+          best = d;
+          id = r->id;
+        }
+      }
+      if (!id.empty()) cands.push_back(id);
+    };
+    nearest(rbs);
+    nearest(rbcs);
+  }
+  std::unordered_set<std::string> route_set(route.begin(), route.end());
+  std::vector<std::string> on_route, off_route, all_c;
+  std::vector<double> on_d, off_d, rb_d;
+  for (auto& id : cands) {
+    double lane_disp = std::numeric_limits<double>::infinity();
+    for (auto& lid : g.interior(id)) {
+      const auto* cl = g.lane_centerline(lid);
+      if (!cl || cl->empty()) continue;
+      auto dp = discrete_path(*cl);
+      size_t idx;
+      double d = nearest_vertex(*cl, ego.x, ego.y, idx);
+      double he = std::fabs(geom::wrap_angle(dp[idx].heading - ego.heading));
+      if (d < lane_disp) lane_disp = d;
+      if (he < M_PI / 4.0 && d < 3.0) {
+        if (route_set.count(id)) {
+          on_route.push_back(id);
+          on_d.push_back(d);
+        } else {
+          off_route.push_back(id);
+          off_d.push_back(d);
+        }
+      }
+    }
+    rb_d.push_back(lane_disp);
+  }
+  auto argmin = [](const std::vector<double>& v) { return std::min_element(v.begin(), v.end()) - v.begin(); };
+  std::string start;
+  std::vector<std::string> start_cands;
+  if (!on_route.empty()) {
+    start = on_route[argmin(on_d)];
+    start_cands = on_route;
+  } else if (!off_route.empty()) {
+    start = off_route[argmin(off_d)];
+    start_cands = off_route;
+  } else if (!cands.empty()) {
+    start = cands[argmin(rb_d)];
+    start_cands = cands;
+  }
+  // Fix 1: off-route start.
+  if (!start.empty() && !route_set.count(start)) {
+    std::vector<std::string> path;
+    if (bfs_blocks(g, route.front(), start_cands, false, 15, path)) {
+      // path runs candidate .. route[0]; prepend all but the last
+      route.insert(route.begin(), path.begin(), path.end() - 1);
+    } else {
+      std::vector<std::string> first3(route.begin(), route.begin() + std::min<size_t>(3, route.size()));
+      if (bfs_blocks(g, start, first3, true, 30, path)) {
+        size_t end_idx = std::find(route.begin(), route.end(), path.back()) - route.begin();
+        std::vector<std::string> rest(route.begin() + end_idx + 1, route.end());
+        route = path;
+        route.insert(route.end(), rest.begin(), rest.end());
+      }
+    }
+  }
+  // Fix 2: link gaps.
+  {
+    std::vector<std::pair<size_t, std::vector<std::string>>> add;
+    for (size_t i = 0; i + 1 < route.size(); ++i) {
+      auto inc = g.incoming_blocks(route[i + 1]);
+      if (std::find(inc.begin(), inc.end(), route[i]) != inc.end()) continue;
+      std::vector<std::string> path;
+      if (bfs_blocks(g, route[i], {route[i + 1]}, true, 30, path) && path.size() >= 3)
+        add.push_back({i, std::vector<std::string>(path.begin() + 1, path.end() - 1)});
+    }
+    size_t offset = 1;
+    for (auto& [i, p] : add) {
+      route.insert(route.begin() + i + offset, p.begin(), p.end());
+      offset += p.size();
+    }
+  }
+  // Fix 3: cut loops at the first roadblock connector overlapping an earlier one by > 1 m^2.
+  {
+    std::vector<geos::Geom> seen;
+    for (size_t i = 0; i < route.size(); ++i) {
+      if (!sc.map.find_roadblock_connector(route[i])) continue;
+      const auto* poly = g.block_polygon(route[i]);
+      if (!poly || poly->size() < 3) continue;
+      geos::Geom p = geos::polygon(*poly);
+      bool loop = false;
+      for (auto& s : seen) {
+        geos::Geom in = geos::intersection(p.get(), s.get());
+        if (in && geos::area(in.get()) > 1.0) {
+          loop = true;
+          break;
+        }
+      }
+      if (loop) {
+        route.resize(i);
+        break;
+      }
+      seen.push_back(std::move(p));
+    }
+  }
+  std::vector<std::string> out;
+  std::unordered_set<std::string> seen;
+  for (auto& id : route)
+    if (!seen.count(id)) {
+      seen.insert(id);
+      out.push_back(id);
+    }
+  return out;
+}
+
+namespace {
+// Forecast observation of PDM-Closed (PDMObservation.update), 26 maps at steps 0, 2, ..., 50.
+Observation forecast_observation(const Scene& sc, const std::unordered_map<std::string, const geom::Ring*>& route_lanes,
+                                 const std::vector<std::string>& route_lane_order, const SimState& ego) {
+  Observation obs;
+  const auto* f0 = sc.agents_at(0.0);
+  EgoCoords ec = ego_coords(ego.x, ego.y, ego.heading);
+  struct Item {
+    const scene::Agent* a;
+    double dist;
+    double dx, dy;
+  };
+  std::vector<Item> statics, veh, ped, bic;
+  if (f0) {
+    for (auto& a : f0->agents) {
+      double ddx = ec.c[4].x - a.box.center.x, ddy = ec.c[4].y - a.box.center.y;
+      if (std::hypot(ddx, ddy) > 100.0) continue;
+      double cdx = a.box.center.x - ec.c[4].x, cdy = a.box.center.y - ec.c[4].y;
+      Item it{&a, std::sqrt(cdx * cdx + cdy * cdy), 0, 0};
+      UniqueObject u;
+      u.type = a.type;
+      u.is_agent = !scene::is_static_type(a.type);
+      u.speed = u.is_agent ? std::hypot(a.vx, a.vy) : 0.0;
+      u.heading = a.box.center.heading;
+      obs.unique[a.token] = u;
+      if (!u.is_agent) {
+        statics.push_back(it);
+        continue;
+      }
+      double vang = std::atan2(a.vy, a.vx);
+      bool fwd = std::fabs(geom::wrap_angle(a.box.center.heading - vang)) < M_PI / 2.0;
+      double th = fwd ? a.box.center.heading : geom::wrap_angle(a.box.center.heading + M_PI);
+      double mag = std::hypot(a.vx, a.vy);
+      it.dx = std::cos(th) * mag;
+      it.dy = std::sin(th) * mag;
+      if (a.type == scene::AgentType::Vehicle) veh.push_back(it);
+      else if (a.type == scene::AgentType::Pedestrian) ped.push_back(it);
+      else bic.push_back(it);
+    }
+  }
+  auto nearest = [](std::vector<Item>& v, size_t k) {
+    std::stable_sort(v.begin(), v.end(), [](const Item& a, const Item& b) { return a.dist < b.dist; });
+    if (v.size() > k) v.resize(k);
+  };
+  nearest(statics, 50);
+  nearest(veh, 50);
+  nearest(ped, 25);
+  nearest(bic, 10);
+  std::vector<Item> dyn = veh;
+  dyn.insert(dyn.end(), ped.begin(), ped.end());
+  dyn.insert(dyn.end(), bic.begin(), bic.end());
+  // Red lights on the corrected route.
+  std::vector<std::pair<std::string, const geom::Ring*>> reds;
+  if (!sc.traffic_lights.empty()) {
+    size_t fi = std::min<size_t>(sc.current_index, sc.traffic_lights.size() - 1);
+    for (auto& tl : sc.traffic_lights[fi]) {
+      if (!tl.red) continue;
+      auto it = route_lanes.find(tl.lane_connector_id);
+      if (it != route_lanes.end()) reds.push_back({"red_light_" + tl.lane_connector_id, it->second});
+    }
+  }
+  for (int sample = 0; sample <= 50; sample += 2) {
+    double dt = static_cast<double>(sample) * 0.1;
+    std::vector<ObsObject> m;
+    auto push = [&](const std::string& tok, scene::AgentType type, std::vector<geom::Vec2> ring, bool red) {
+      ObsObject o;
+      o.token = tok;
+      o.type = type;
+      o.red_light = red;
+      o.ring = std::move(ring);
+      o.geom = geos::polygon(o.ring);
+      o.bbox = geos::bbox_of(o.ring);
+      o.centroid = geos::centroid(o.geom.get());
+      m.push_back(std::move(o));
+    };
+    for (auto& s : statics)
+      push(s.a->token, s.a->type, box_corners(s.a->box.center, s.a->box.length, s.a->box.width), false);
+    for (auto& d : dyn) {
+      auto c = box_corners(d.a->box.center, d.a->box.length, d.a->box.width);
+      for (auto& p : c) {
+        p.x = p.x + dt * d.dx;
+        p.y = p.y + dt * d.dy;
+      }
+      push(d.a->token, d.a->type, c, false);
+    }
+    for (auto& r : reds) push(r.first, scene::AgentType::GenericObject, *r.second, true);
+    obs.maps.push_back(std::move(m));
+  }
+  for (int i = 0; i < 52; ++i) obs.step_to_map.push_back(i / 2);
+  // Objects overlapping the ego footprint at t = 0 are ignored from then on.
+  geos::Geom ego_poly = geos::polygon({ec.c[0], ec.c[1], ec.c[2], ec.c[3]});
+  for (auto& o : obs.maps[0]) {
+    if (!geos::intersects(o.geom.get(), ego_poly.get())) continue;
+    if (o.red_light && !geos::within(ego_poly.get(), o.geom.get())) continue;
+    obs.collided_track_ids.push_back(o.token);
+  }
+  return obs;
+}
+
+struct LateralPath {
+  PdmPath path;
+  geos::Geom corridor;
+};
+}  // namespace
+
+PdmClosedResult run_pdm_closed(const Scene& sc, const DrivableMap& drivable, ScorerVersion version) {
+  Graph g(sc.map);
+  PdmClosedResult res;
+  res.corrected_route_roadblock_ids = correct_route(sc);
+  std::unordered_map<std::string, const geom::Ring*> route_lanes;
+  for (auto& b : res.corrected_route_roadblock_ids)
+    for (auto& l : g.interior(b))
+      if (!route_lanes.count(l)) {
+        if (const auto* p = g.lane_polygon(l)) {
+          route_lanes[l] = p;
+          res.route_lane_ids.push_back(l);
+        }
+      }
+  const SimState ego = initial_sim_state(sc.current());
+  const EgoCoords ec = ego_coords(ego.x, ego.y, ego.heading);
+  std::unordered_set<std::string> route_lane_set(res.route_lane_ids.begin(), res.route_lane_ids.end());
+
+  // Starting lane.
+  std::string start;
+  {
+    geos::Geom pt = geos::point(ego.x, ego.y);
+    double best = std::numeric_limits<double>::infinity();
+    for (auto& p : drivable.polygons) {
+      if (!route_lane_set.count(p.id)) continue;
+      if (!geos::intersects(p.geom.get(), pt.get())) continue;
+      const auto* cl = g.lane_centerline(p.id);
+      if (!cl || cl->empty()) continue;
+      auto dp = discrete_path(*cl);
+      size_t idx;
+      nearest_vertex(*cl, ego.x, ego.y, idx);
+      double he = std::fabs(geom::wrap_angle(dp[idx].heading - ego.heading));
+      if (he < best) {
+        best = he;
+        start = p.id;
+      }
+    }
+    if (start.empty()) {
+      double closest = std::numeric_limits<double>::infinity();
+      geos::Geom fp = geos::polygon({ec.c[0], ec.c[1], ec.c[2], ec.c[3]});
+      geos::Geom cpt = geos::point(ec.c[4].x, ec.c[4].y);
+      for (auto& id : res.route_lane_ids) {
+        geos::Geom lp = geos::polygon(*route_lanes[id]);
+        if (GEOSContains_r(geos::ctx(), lp.get(), cpt.get()) == 1) {
+          start = id;
+          break;
+        }
+        double d = geos::distance(lp.get(), fp.get());
+        if (d < closest) {
+          closest = d;
+          start = id;
+        }
+      }
+    }
+    if (start.empty()) throw Error("PDM-Closed: no on-route starting lane");
+  }
+  res.starting_lane_id = start;
+  res.speed_limit_mps = g.lane_speed(start).value_or(15.0);
+
+  // Dijkstra centreline over on-route lanes.
+  {
+    std::string start_block = g.lane_block(start);
+    auto& rids = res.corrected_route_roadblock_ids;
+    size_t si = std::find(rids.begin(), rids.end(), start_block) - rids.begin();
+    if (si >= rids.size()) si = 0;
+    size_t ei = std::min(rids.size(), si + 30) - 1;
+    std::string goal_block = rids[ei];
+    auto lane_len = [&](const std::string& id) {
+      const auto* cl = g.lane_centerline(id);
+      double L = 0;
+      for (size_t i = 1; i < cl->size(); ++i) {
+        double dx = (*cl)[i].x - (*cl)[i - 1].x, dy = (*cl)[i].y - (*cl)[i - 1].y;
+        L += std::sqrt(dx * dx + dy * dy);
+      }
+      return L;
+    };
+    std::unordered_map<std::string, double> dist;
+    std::unordered_map<std::string, int> depth;
+    std::unordered_map<std::string, std::string> parent;
+    using QE = std::pair<double, std::string>;
+    std::priority_queue<QE, std::vector<QE>, std::greater<QE>> pq;
+    dist[start] = 1.0;
+    depth[start] = 1;
+    pq.push({1.0, start});
+    std::string end;
+    std::unordered_set<std::string> done;
+    while (!pq.empty()) {
+      auto [d, cur] = pq.top();
+      pq.pop();
+      if (done.count(cur)) continue;
+      done.insert(cur);
+      if (g.lane_block(cur) == goal_block) {
+        end = cur;
+        break;
+      }
+      for (auto& n : g.lane_outgoing(cur)) {
+        if (!route_lane_set.count(n)) continue;
+        double nd = d + lane_len(n);
+        if (!dist.count(n) || nd < dist[n]) {
+          dist[n] = nd;
+          depth[n] = depth[cur] + 1;
+          parent[n] = cur;
+          pq.push({nd, n});
+        }
+      }
+    }
+    if (end.empty()) {
+      int maxd = -1;
+      double bestd = 0;
+      for (auto& id : done) {
+        int dp = depth[id];
+        if (dp > maxd || (dp == maxd && dist[id] < bestd)) {
+          maxd = dp;
+          bestd = dist[id];
+          end = id;
+        }
+      }
+    }
+    std::vector<std::string> plan;
+    for (std::string x = end;; x = parent[x]) {
+      plan.push_back(x);
+      if (x == start) break;
+    }
+    std::reverse(plan.begin(), plan.end());
+    for (auto& id : plan) {
+      auto dp = discrete_path(*g.lane_centerline(id));
+      res.centerline.insert(res.centerline.end(), dp.begin(), dp.end());
+    }
+  }
+
+  // Proposal paths: centreline, -1 m, +1 m.
+  std::vector<LateralPath> paths(3);
+  const double offsets[3] = {0.0, -1.0, 1.0};
+  for (int l = 0; l < 3; ++l) {
+    std::vector<geom::Pose2> dp = res.centerline;
+    if (l > 0)
+      for (auto& s : dp) {
+        double th = s.heading + M_PI / 2.0;
+        s.x = s.x + std::cos(th) * offsets[l];
+        s.y = s.y + std::sin(th) * offsets[l];
+      }
+    paths[l].path.build(dp);
+  }
+  const double fractions[5] = {0.2, 0.4, 0.6, 0.8, 1.0};
+  double targets[5];
+  for (int i = 0; i < 5; ++i) targets[i] = fractions[i] * res.speed_limit_mps;
+  const double max_target = *std::max_element(targets, targets + 5);
+
+  Observation fobs = forecast_observation(sc, route_lanes, res.route_lane_ids, ego);
+  std::unordered_set<std::string> collided(fobs.collided_track_ids.begin(), fobs.collided_track_ids.end());
+
+  const int kTraj = 50, kProp = 40;
+  struct Idm {
+    double x = 0, v = 0;
+  };
+  struct Lead {
+    double x = 0, v = 0, lr = 0;
+  };
+  std::vector<std::vector<Idm>> idm(15, std::vector<Idm>(kTraj + 1));
+  std::vector<std::vector<Lead>> lead(15, std::vector<Lead>(kTraj + 1));
+  std::vector<std::vector<geom::Pose2>> se2(15, std::vector<geom::Pose2>(kTraj + 1));
+
+  auto step = [&](int lat, const std::vector<int>& props, int t) {
+    LateralPath& lp = paths[lat];
+    // leading agents
+    if (t % 2 != 0) {
+      for (int p : props) lead[p][t] = lead[p][t - 1];
+    } else {
+      if (!lp.corridor) {
+        double a = idm[props[0]][0].x;
+        double b = a + std::fabs(max_target) * kTraj * 0.1;
+        a = std::clamp(a, 0.0, lp.path.length());
+        b = std::clamp(b, 0.0, lp.path.length());
+        std::vector<geom::Vec2> pts;
+        for (size_t i = 0; i < lp.path.states.size(); ++i)
+          if (a <= lp.path.progress[i] && lp.path.progress[i] <= b) pts.push_back({lp.path.states[i].x, lp.path.states[i].y});
+        geos::Geom line;
+        if (pts.size() > 1) {
+          line = geos::linestring(pts);
+        } else {
+          geom::Vec2 pa = geos::interpolate(lp.path.line.get(), a), pb = geos::interpolate(lp.path.line.get(), b);
+          std::vector<geom::Vec2> sub{pa};
+          for (size_t i = 0; i < lp.path.states.size(); ++i)
+            if (a < lp.path.progress[i] && lp.path.progress[i] < b) sub.push_back({lp.path.states[i].x, lp.path.states[i].y});
+          sub.push_back(pb);
+          line = geos::linestring(sub);
+        }
+        lp.corridor = geos::buffer(line.get(), scene::EgoVehicle::kWidth / 2.0, GEOSBUF_CAP_SQUARE);
+      }
+      const auto& objs = fobs.at(t);
+      std::vector<std::pair<const ObsObject*, double>> prog;
+      for (auto& o : objs) {
+        if (!geos::intersects(o.geom.get(), lp.corridor.get())) continue;
+        if (collided.count(o.token)) continue;
+        prog.push_back({&o, lp.path.project(o.centroid.x, o.centroid.y)});
+      }
+      Lead scratch;
+      for (int p : props) {
+        double cur = idm[p][t - 1].x;
+        std::vector<std::pair<const ObsObject*, double>> ahead;
+        for (auto& pr : prog)
+          if (pr.second > cur) ahead.push_back(pr);
+        if (!ahead.empty()) {
+          const auto& s = se2[p][t - 1];
+          EgoCoords c = ego_coords(s.x, s.y, s.heading);
+          geos::Geom ep = geos::polygon({c.c[0], c.c[1], c.c[2], c.c[3]});
+          double best = std::numeric_limits<double>::infinity();
+          const ObsObject* nearest = nullptr;
+          for (auto& a : ahead) {
+            double d = geos::distance(ep.get(), a.first->geom.get());
+            if (d < best) {
+              best = d;
+              nearest = a.first;
+            }
+          }
+          scratch.x = cur + best;
+          if (!nearest->red_light) {
+            const auto& u = fobs.unique.at(nearest->token);
+            if (u.is_agent) {
+              double rel = geom::wrap_angle(u.heading - s.heading);
+              scratch.v = std::cos(rel) * u.speed + (-std::sin(rel)) * 0.0;
+            } else {
+              scratch.v = 0.0;
+            }
+          }
+        } else {
+          scratch.x = paths[lat].path.length();
+          scratch.lr = scene::EgoVehicle::kLength / 2.0;
+        }
+        lead[p][t] = scratch;
+      }
+    }
+    // IDM
+    for (int p : props) {
+      int lon = p % 5;
+      const Idm& s = idm[p][t - 1];
+      const Lead& L = lead[p][t];
+      const double s0 = 1.0, T = 1.5, amax = 1.5, b = 3.0;
+      double s_star = s0 + s.v * T + (s.v * (s.v - L.v)) / (2 * std::sqrt(amax * b));
+      double s_alpha = std::max(L.x - s.x - L.lr, s0);
+      double ratio = s_star / s_alpha;
+      double vdot = amax * (1 - std::pow(s.v / targets[lon], 10) - ratio * ratio);
+      vdot = std::clamp(vdot, -b, amax);
+      idm[p][t].x = s.x + 0.1 * s.v;
+      idm[p][t].v = s.v + 0.1 * vdot;
+      se2[p][t] = lp.path.interpolate(idm[p][t].x);
+    }
+  };
+
+  for (int lat = 0; lat < 3; ++lat) {
+    std::vector<int> props;
+    for (int lon = 0; lon < 5; ++lon) props.push_back(lat * 5 + lon);
+    double p0 = paths[lat].path.project(ego.x, ego.y);
+    geom::Pose2 s0 = paths[lat].path.interpolate(p0);
+    for (int p : props) {
+      idm[p][0] = {p0, ego.vx};
+      se2[p][0] = s0;
+    }
+    for (int t = 1; t <= kProp; ++t) step(lat, props, t);
+  }
+
+  // Simulate and score the 15 proposals.
+  DrivableMap const& dm = drivable;
+  PdmPath centre;
+  centre.build(res.centerline);
+  ScoringContext ctx;
+  ctx.observation = &fobs;
+  ctx.centerline = &centre;
+  ctx.route_lane_ids = &res.route_lane_ids;
+  ctx.drivable = &dm;
+  ctx.version = version;
+  ctx.ttc_last_step = version == ScorerVersion::V2_2 ? 31 : 40;
+  std::vector<MetricRow> rows;
+  for (int p = 0; p < 15; ++p) {
+    std::vector<geom::Pose2> ref(se2[p].begin(), se2[p].begin() + kProp + 1);
+    States st = simulate(ego, ref);
+    rows.push_back(score_proposal(st, ctx));
+  }
+  aggregate_batch(rows, version);
+  int best = 0;
+  for (int p = 1; p < 15; ++p)
+    if (rows[p].pdm_score > rows[best].pdm_score) best = p;
+  res.chosen_proposal = best;
+  for (int t = kProp + 1; t <= kTraj; ++t) step(best / 5, {best}, t);
+  for (int t = 0; t <= kTraj; ++t) {
+    TimedPose tp;
+    tp.time_us = sc.current().time_us + static_cast<int64_t>(t) * 100000;
+    tp.x = se2[best][t].x;
+    tp.y = se2[best][t].y;
+    tp.heading = se2[best][t].heading;
+    res.trajectory.push_back(tp);
+  }
+  return res;
+}
+
+}  // namespace prix::eval
