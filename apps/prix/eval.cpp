@@ -1,0 +1,122 @@
+// `prix eval`: score agents with PDMS (NAVSIM v1.1), EPDMS (v2.2) or the nuScenes metrics.
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <map>
+#include <memory>
+
+#include "prix/core/error.h"
+#include "prix/eval/cases.h"
+#include "prix/eval/runner.h"
+#include "verb.h"
+
+namespace {
+namespace fs = std::filesystem;
+using namespace prix;
+using namespace prix::eval;
+
+struct Opts {
+  std::string cases, data, split = "test", agent, metric, out;
+  int threads = 1, worst = 5;
+  bool no_progress = false;
+};
+
+AgentFn make_agent(const std::string& name, bool cases_mode) {
+  if (name.empty() || name == "case") {
+    if (!cases_mode) throw Error("--agent is required with --data (expert, constant-velocity, pdm-closed or a trajectories file)");
+    return [](const scene::Scene& s, const SceneScorer&) {
+      if (s.trajectory.empty()) throw Error("case " + s.token + " carries no trajectory");
+      return s.trajectory;
+    };
+  }
+  if (name == "expert") return [](const scene::Scene& s, const SceneScorer&) { return expert_trajectory(s); };
+  if (name == "constant-velocity")
+    return [](const scene::Scene& s, const SceneScorer&) { return constant_velocity_trajectory(s); };
+  if (name == "pdm-closed") return [](const scene::Scene&, const SceneScorer& sc) { return pdm_closed_trajectory(sc); };
+  if (!fs::exists(name))
+    throw Error("unknown agent '" + name + "': use case, expert, constant-velocity, pdm-closed or an existing trajectories file");
+  auto trajs = std::make_shared<std::map<std::string, std::vector<geom::Pose2>>>(read_trajectories_file(name));
+  return [trajs, name](const scene::Scene& s, const SceneScorer&) {
+    auto it = trajs->find(s.token);
+    if (it == trajs->end()) throw Error(name + ": no trajectory for scene " + s.token);
+    return it->second;
+  };
+}
+
+prix::app::Verb v("eval", "score agents with PDMS / EPDMS / nuScenes", [](CLI::App& sub) {
+  auto o = std::make_shared<Opts>();
+  sub.add_option("--cases", o->cases, "folder (or file) of golden cases: navsim-case/1 or nuscenes-plan-case/1");
+  sub.add_option("--data", o->data, "data set folder");
+  sub.add_option("--split", o->split, "split to score (with --data)")->capture_default_str();
+  sub.add_option("--agent", o->agent, "expert | constant-velocity | pdm-closed | FILE (.safetensors / .json); default with --cases: the case's own trajectory");
+  sub.add_option("--metric", o->metric, "pdms | epdms | nuscenes (default: pdms; nuscenes for nuScenes cases)");
+  sub.add_option("--out", o->out, "report folder")->required();
+  sub.add_option("--threads", o->threads, "scenes scored in parallel")->capture_default_str()->check(CLI::Range(1, 1024));
+  sub.add_option("--worst", o->worst, "PNG pictures of the N worst scenes")->capture_default_str()->check(CLI::Range(0, 1000));
+  sub.add_flag("--no-progress", o->no_progress, "no progress bar");
+  return std::function<int()>([o]() -> int {
+    if (o->cases.empty() == o->data.empty()) throw Error("give exactly one of --cases DIR or --data DIR");
+    if (!o->metric.empty() && o->metric != "pdms" && o->metric != "epdms" && o->metric != "nuscenes")
+      throw Error("unknown --metric '" + o->metric + "': use pdms, epdms or nuscenes");
+    RunOptions opt;
+    opt.threads = o->threads;
+    opt.progress = !o->no_progress;
+    opt.worst_pngs = o->worst;
+    opt.version = o->metric == "epdms" ? ScorerVersion::V2_2 : ScorerVersion::V1_1;
+    auto t0 = std::chrono::steady_clock::now();
+    if (!o->cases.empty()) {
+      std::vector<std::string> files;
+      if (fs::is_directory(o->cases)) {
+        for (auto& e : fs::directory_iterator(o->cases)) {
+          auto ext = e.path().extension().string();
+          if (e.is_regular_file() && (ext == ".json" || ext == ".jsonl") && !case_file_format(e.path().string()).empty())
+            files.push_back(e.path().string());
+        }
+        std::sort(files.begin(), files.end());
+      } else if (fs::exists(o->cases)) {
+        files.push_back(o->cases);
+      }
+      if (files.empty()) throw Error(o->cases + ": no case files (navsim-case/1 or nuscenes-plan-case/1 JSON)");
+      std::vector<NavsimCase> nav;
+      std::vector<NuscCase> nus;
+      for (auto& f : files) {
+        std::string fmt = case_file_format(f);
+        if (fmt == "navsim-case/1")
+          for (auto& c : read_navsim_cases(f)) nav.push_back(std::move(c));
+        else if (fmt == "nuscenes-plan-case/1")
+          for (auto& c : read_nuscenes_cases(f)) nus.push_back(std::move(c));
+      }
+      if (!nus.empty() && (o->metric.empty() || o->metric == "nuscenes")) {
+        write_nuscenes_report(nav.empty() ? o->out : o->out + "/nuscenes", nus);
+        std::printf("nuscenes: %zu cases -> %s\n", nus.size(), (nav.empty() ? o->out : o->out + "/nuscenes").c_str());
+      }
+      if (!nav.empty() && o->metric != "nuscenes") {
+        AgentFn agent = make_agent(o->agent, true);
+        auto res = score_scenes(nav.size(), [&](size_t i) { return nav[i].scene; }, agent, opt);
+        double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        write_navsim_report(o->out, res, opt, {{"cases", o->cases}, {"agent", o->agent.empty() ? "case" : o->agent}}, wall);
+        double s = 0;
+        int n = 0;
+        for (auto& r : res)
+          if (r.valid) s += r.row.score, ++n;
+        std::printf("%s: %d/%zu valid cases, mean score %.6f -> %s\n", opt.version == ScorerVersion::V2_2 ? "epdms" : "pdms", n,
+                    res.size(), n ? s / n : 0.0, o->out.c_str());
+      }
+      return 0;
+    }
+    if (o->metric == "nuscenes") throw Error("--metric nuscenes with --data needs a nuScenes reader (not available yet); use --cases");
+    AgentFn agent = make_agent(o->agent, false);
+    auto ids = list_scenes(o->data, o->split);
+    auto res = score_scenes(ids.size(), [&](size_t i) { return load_scene(ids[i]); }, agent, opt);
+    double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    write_navsim_report(o->out, res, opt, {{"data", o->data}, {"split", o->split}, {"agent", o->agent}}, wall);
+    double s = 0;
+    int n = 0;
+    for (auto& r : res)
+      if (r.valid) s += r.row.score, ++n;
+    std::printf("%d/%zu valid scenes, mean score %.4f (%.2f on 0-100) -> %s\n", n, res.size(), n ? s / n : 0.0,
+                n ? 100 * s / n : 0.0, o->out.c_str());
+    return 0;
+  });
+});
+}  // namespace

@@ -1,0 +1,70 @@
+// `prix eval` machinery: agents without a model, trajectory files, parallel scoring of scenes and
+// the report folder (summary.json, scenes.csv, summary.md, PNGs of the worst scenes). Torch-free.
+#pragma once
+#include <functional>
+#include <map>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "prix/eval/cases.h"
+#include "prix/eval/navsim_eval.h"
+#include "prix/eval/nuscenes.h"
+
+namespace prix::eval {
+
+// Built-in agents. `expert` = logged future (needs 8 future frames); `constant-velocity` =
+// ((k+1) * 0.5 * |v|, 0, 0); `pdm-closed` = PDM-Closed's own trajectory at 0.5 s. Ego frame.
+std::vector<geom::Pose2> expert_trajectory(const scene::Scene& s);
+std::vector<geom::Pose2> constant_velocity_trajectory(const scene::Scene& s);
+std::vector<geom::Pose2> pdm_closed_trajectory(const SceneScorer& scorer);
+
+// Trajectories file: safetensors (one tensor per scene token, shape [8, 3] or [N, 3], float32 or
+// float64) or JSON ({"token": [[x, y, h], ...]} or {"trajectories": {...}}). Throws prix::Error
+// naming the file and the scene for wrong shapes or non-finite values.
+std::map<std::string, std::vector<geom::Pose2>> read_trajectories_file(const std::string& path);
+
+struct SceneResult {
+  std::string token, name;
+  bool valid = false;
+  std::string error;
+  MetricRow row, pdm_row;
+  States simulated;
+  double seconds = 0;
+  std::shared_ptr<const SceneScorer> scorer;  // kept only for the worst scenes' pictures
+};
+
+// Returns the trajectory to score for a scene (throws to mark the scene invalid with a reason).
+using AgentFn = std::function<std::vector<geom::Pose2>(const scene::Scene&, const SceneScorer&)>;
+
+struct RunOptions {
+  ScorerVersion version = ScorerVersion::V1_1;
+  int threads = 1;
+  bool progress = true;
+  int worst_pngs = 5;
+};
+
+// Scores scenes in parallel (one SceneScorer per scene). Scenes are given by a loader so that
+// only `threads` scenes are in memory at a time.
+std::vector<SceneResult> score_scenes(size_t count, const std::function<scene::Scene(size_t)>& load,
+                                      const AgentFn& agent, const RunOptions& opt);
+
+// Writes the NAVSIM report; `extra` goes into summary.json (agent, data, split, timing...).
+void write_navsim_report(const std::string& dir, const std::vector<SceneResult>& results, const RunOptions& opt,
+                         const std::map<std::string, std::string>& extra, double wall_s);
+
+// nuScenes: per-case and aggregate values of every implemented convention -> summary.json etc.
+void write_nuscenes_report(const std::string& dir, const std::vector<NuscCase>& cases);
+
+// BEV picture of one scored scene (map, agents, simulated footprints, infraction) as PNG.
+void draw_scene_png(const std::string& path, const SceneScorer& scorer, const SceneResult& r);
+
+// Scene sources for `--data DIR --split NAME`: the data area may register a reader; the default
+// reads DIR/SPLIT/*.json scene files (scene_json format) or DIR/SPLIT.txt token lists.
+using SceneListFn = std::function<std::vector<std::string>(const std::string& dir, const std::string& split)>;
+using SceneLoadFn = std::function<scene::Scene(const std::string& id)>;
+void set_scene_source(SceneListFn list, SceneLoadFn load);
+std::vector<std::string> list_scenes(const std::string& dir, const std::string& split);
+scene::Scene load_scene(const std::string& id);
+
+}  // namespace prix::eval

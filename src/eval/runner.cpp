@@ -1,0 +1,468 @@
+#include "prix/eval/runner.h"
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <mutex>
+#include <nlohmann/json.hpp>
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <sstream>
+#include <thread>
+
+#include "prix/core/atomic_file.h"
+#include "prix/core/error.h"
+#include "prix/core/progress.h"
+#include "prix/core/safetensors.h"
+#include "prix/scene/scene_json.h"
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+namespace prix::eval {
+
+std::vector<geom::Pose2> expert_trajectory(const scene::Scene& s) {
+  if (s.ego.size() < static_cast<size_t>(s.current_index) + 9)
+    throw Error("scene " + s.token + ": expert agent needs 8 logged future frames");
+  return s.future_trajectory(8);
+}
+
+std::vector<geom::Pose2> constant_velocity_trajectory(const scene::Scene& s) {
+  const auto& e = s.current();
+  double v = std::hypot(e.vx, e.vy);
+  std::vector<geom::Pose2> out;
+  for (int k = 0; k < 8; ++k) out.push_back({(k + 1) * 0.5 * v, 0.0, 0.0});
+  return out;
+}
+
+std::vector<geom::Pose2> pdm_closed_trajectory(const SceneScorer& sc) {
+  const auto& ego = sc.cache().ego.rear_axle;
+  const double c = std::cos(ego.heading), s = std::sin(ego.heading);
+  std::vector<geom::Pose2> out;
+  for (int k = 1; k <= 8; ++k) {
+    const auto& p = sc.cache().pdm_closed.at(k * 5);
+    double dx = p.x - ego.x, dy = p.y - ego.y;
+    out.push_back({c * dx + s * dy, -s * dx + c * dy, geom::wrap_angle(p.heading - ego.heading)});
+  }
+  return out;
+}
+
+namespace {
+std::vector<geom::Pose2> poses_from_values(const std::vector<double>& v, int64_t rows, const std::string& where) {
+  std::vector<geom::Pose2> out;
+  for (int64_t i = 0; i < rows; ++i) {
+    geom::Pose2 p{v[i * 3], v[i * 3 + 1], v[i * 3 + 2]};
+    if (!std::isfinite(p.x) || !std::isfinite(p.y) || !std::isfinite(p.heading))
+      throw Error(where + ": pose " + std::to_string(i) + " is not finite");
+    out.push_back(p);
+  }
+  return out;
+}
+}  // namespace
+
+std::map<std::string, std::vector<geom::Pose2>> read_trajectories_file(const std::string& path) {
+  std::map<std::string, std::vector<geom::Pose2>> out;
+  std::string ext = fs::path(path).extension().string();
+  if (ext == ".safetensors") {
+    SafeTensors st = read_safetensors(path);
+    for (auto& [name, t] : st.tensors) {
+      std::string where = path + ": scene " + name;
+      if (t.shape.size() != 2 || t.shape[1] != 3 || t.shape[0] < 1)
+        throw Error(where + ": trajectory must have shape [N, 3] (x, y, heading), got rank " +
+                    std::to_string(t.shape.size()));
+      std::vector<double> v(t.numel());
+      if (t.dtype == DType::F32) {
+        for (int64_t i = 0; i < t.numel(); ++i) {
+          float f;
+          std::memcpy(&f, t.bytes.data() + 4 * i, 4);
+          v[i] = f;
+        }
+      } else if (t.dtype == DType::F64) {
+        std::memcpy(v.data(), t.bytes.data(), 8 * t.numel());
+      } else {
+        throw Error(where + ": dtype must be F32 or F64, got " + dtype_name(t.dtype));
+      }
+      out[name] = poses_from_values(v, t.shape[0], where);
+    }
+    return out;
+  }
+  json j;
+  try {
+    j = json::parse(read_file(path));
+  } catch (const json::exception& e) {
+    throw FileError(path, std::string("invalid JSON: ") + e.what());
+  }
+  if (j.contains("trajectories")) j = j["trajectories"];
+  if (!j.is_object()) throw FileError(path, "expected an object {token: [[x, y, heading], ...]}");
+  for (auto& [tok, arr] : j.items()) {
+    std::string where = path + ": scene " + tok;
+    if (arr.is_object() && arr.contains("poses")) arr = arr["poses"];
+    if (!arr.is_array() || arr.empty()) throw Error(where + ": trajectory must be a non-empty list of [x, y, heading]");
+    std::vector<double> v;
+    for (auto& p : arr) {
+      if (!p.is_array() || p.size() != 3) throw Error(where + ": every pose must be [x, y, heading] (shape [N, 3])");
+      for (auto& x : p) {
+        if (x.is_null()) {
+          v.push_back(std::nan(""));
+          continue;
+        }
+        if (!x.is_number()) throw Error(where + ": pose values must be numbers");
+        v.push_back(x.get<double>());
+      }
+    }
+    out[tok] = poses_from_values(v, static_cast<int64_t>(arr.size()), where);
+  }
+  return out;
+}
+
+std::vector<SceneResult> score_scenes(size_t count, const std::function<scene::Scene(size_t)>& load,
+                                      const AgentFn& agent, const RunOptions& opt) {
+  std::vector<SceneResult> res(count);
+  std::atomic<size_t> next{0};
+  Progress prog("eval", static_cast<int64_t>(count), opt.progress);
+  auto work = [&]() {
+    for (;;) {
+      size_t i = next.fetch_add(1);
+      if (i >= count) break;
+      auto t0 = std::chrono::steady_clock::now();
+      SceneResult& r = res[i];
+      try {
+        scene::Scene s = load(i);
+        r.token = s.token;
+        r.name = s.scenario.empty() ? s.token : s.scenario;
+        auto scorer = std::make_shared<SceneScorer>(s, opt.version);
+        auto traj = agent(s, *scorer);
+        ScoredTrajectory st = scorer->score(traj, s.trajectory_interval_s > 0 ? s.trajectory_interval_s : 0.5);
+        r.row = st.row;
+        r.pdm_row = st.pdm_row;
+        r.simulated = std::move(st.simulated);
+        r.valid = true;
+        r.scorer = scorer;
+      } catch (const std::exception& e) {
+        r.valid = false;
+        r.error = e.what();
+      }
+      r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      prog.tick();
+    }
+  };
+  int n = std::max(1, opt.threads);
+  std::vector<std::thread> pool;
+  for (int t = 1; t < n; ++t) pool.emplace_back(work);
+  work();
+  for (auto& t : pool) t.join();
+  prog.done();
+  return res;
+}
+
+namespace {
+const char* kCorner[5] = {"front-left", "rear-left", "rear-right", "front-right", "centre"};
+const char* kComfort[6] = {"lon_accel", "lat_accel", "jerk_magnitude", "lon_jerk", "yaw_accel", "yaw_rate"};
+
+std::string reasons(const MetricRow& r, bool v2) {
+  std::vector<std::string> out;
+  auto step = [](int s) { return "step " + std::to_string(s) + " (" + std::to_string(s * 0.1).substr(0, 3) + " s)"; };
+  if (r.nc < 1.0)
+    out.push_back("NC=" + std::to_string(r.nc).substr(0, 3) + ": at-fault " + r.collision_kind + " collision with " +
+                  r.collision_token + " at " + step(r.collision_step));
+  if (r.dac == 0.0)
+    out.push_back(std::string("DAC=0: ") + kCorner[std::max(0, r.dac_corner)] + " corner off the drivable area at " +
+                  step(r.dac_step));
+  if (r.ddc < 1.0 && (v2 || r.ddc == 0.0))
+    out.push_back("DDC=" + std::to_string(r.ddc).substr(0, 3) + ": " + std::to_string(r.ddc_max_m).substr(0, 4) +
+                  " m against traffic within 1 s, up to " + step(r.ddc_step));
+  if (r.ttc == 0.0) out.push_back("TTC=0: " + r.ttc_token + " within 0.9 s projection at " + step(r.ttc_step));
+  if (r.ep == 0.0) out.push_back("EP=0: no progress along the route (or a multiplier is 0)");
+  if (!v2 && r.c == 0.0) {
+    std::string s = "C=0:";
+    for (int i = 0; i < 6; ++i)
+      if (!r.comfort_checks[i]) s += std::string(" ") + kComfort[i];
+    out.push_back(s);
+  }
+  if (v2) {
+    if (r.tlc == 0.0) out.push_back("TLC=0: ran red light " + r.tlc_token + " at " + step(r.tlc_step));
+    if (r.lk == 0.0) out.push_back("LK=0: > 0.5 m off the centreline for 2 s, at " + step(r.lk_step));
+    if (r.hc == 0.0) {
+      std::string s = "HC=0:";
+      for (int i = 0; i < 6; ++i)
+        if (!r.comfort_checks[i]) s += std::string(" ") + kComfort[i];
+      out.push_back(s);
+    }
+    if (r.ec == 0.0) out.push_back("EC=0: plan inconsistent with the previous frame's plan");
+  }
+  std::string j;
+  for (auto& s : out) j += (j.empty() ? "" : "; ") + s;
+  return j;
+}
+
+std::string csv_escape(const std::string& s) {
+  std::string o = "\"";
+  for (char c : s) o += (c == '"') ? std::string("\"\"") : std::string(1, c);
+  return o + "\"";
+}
+std::string num(double v) {
+  if (std::isnan(v)) return "";
+  char b[32];
+  std::snprintf(b, sizeof b, "%.10g", v);
+  return b;
+}
+}  // namespace
+
+void write_navsim_report(const std::string& dir, const std::vector<SceneResult>& results, const RunOptions& opt,
+                         const std::map<std::string, std::string>& extra, double wall_s) {
+  make_dirs(dir);
+  const bool v2 = opt.version == ScorerVersion::V2_2;
+  std::vector<std::string> cols = v2 ? std::vector<std::string>{"NC", "DAC", "DDC", "TLC", "EP", "TTC", "LK", "HC", "EC"}
+                                     : std::vector<std::string>{"NC", "DAC", "DDC", "TTC", "EP", "C"};
+  auto get = [&](const MetricRow& r, const std::string& c) {
+    if (c == "NC") return r.nc;
+    if (c == "DAC") return r.dac;
+    if (c == "DDC") return r.ddc;
+    if (c == "TLC") return r.tlc;
+    if (c == "EP") return r.ep;
+    if (c == "TTC") return r.ttc;
+    if (c == "C") return r.c;
+    if (c == "LK") return r.lk;
+    if (c == "HC") return r.hc;
+    return r.ec;
+  };
+  std::map<std::string, double> sum;
+  std::map<std::string, int> cnt;
+  double score_sum = 0, secs = 0;
+  int valid = 0;
+  for (auto& r : results) {
+    secs += r.seconds;
+    if (!r.valid) continue;
+    ++valid;
+    score_sum += r.row.score;
+    for (auto& c : cols) {
+      double v = get(r.row, c);
+      if (std::isnan(v)) continue;
+      sum[c] += v;
+      cnt[c]++;
+    }
+  }
+  const std::string score_name = v2 ? "EPDMS" : "PDMS";
+  json s;
+  s["scorer_version"] = v2 ? "navsim-v2.2" : "navsim-v1.1";
+  s["metric"] = v2 ? "epdms" : "pdms";
+  s["scenes"] = results.size();
+  s["valid_scenes"] = valid;
+  s["invalid_scenes"] = static_cast<int>(results.size()) - valid;
+  s["score"] = valid ? score_sum / valid : std::nan("");
+  s[score_name] = s["score"];
+  s[score_name + "_100"] = valid ? 100.0 * score_sum / valid : std::nan("");
+  for (auto& c : cols) s["metrics"][c] = cnt[c] ? sum[c] / cnt[c] : std::nan("");
+  s["aggregation"] = "mean of per-scene scores over valid scenes; sub-metrics are means of per-scene values";
+  s["timing"]["wall_s"] = wall_s;
+  s["timing"]["scene_cpu_s"] = secs;
+  s["timing"]["threads"] = opt.threads;
+  s["timing"]["scenes_per_s"] = wall_s > 0 ? results.size() / wall_s : 0.0;
+  for (auto& [k, v] : extra) s[k] = v;
+  write_file_atomic(dir + "/summary.json", s.dump(1) + "\n");
+
+  std::ostringstream csv;
+  csv << "token,name,valid";
+  for (auto& c : cols) csv << "," << c;
+  csv << "," << score_name << ",pdm_closed_" << score_name << ",ep_raw_m,reasons\n";
+  for (auto& r : results) {
+    csv << csv_escape(r.token) << "," << csv_escape(r.name) << "," << (r.valid ? 1 : 0);
+    for (auto& c : cols) csv << "," << (r.valid ? num(get(r.row, c)) : "");
+    csv << "," << (r.valid ? num(r.row.score) : "") << "," << (r.valid ? num(r.pdm_row.score) : "") << ","
+        << (r.valid ? num(r.row.progress_raw) : "") << "," << csv_escape(r.valid ? reasons(r.row, v2) : "invalid: " + r.error)
+        << "\n";
+  }
+  write_file_atomic(dir + "/scenes.csv", csv.str());
+
+  std::ostringstream md;
+  md << "# " << score_name << " (" << s["scorer_version"].get<std::string>() << ")\n\n";
+  for (auto& [k, v] : extra) md << "- " << k << ": " << v << "\n";
+  md << "- scenes: " << results.size() << " (" << valid << " valid)\n\n";
+  md << "| " << score_name;
+  for (auto& c : cols) md << " | " << c;
+  md << " |\n|---";
+  for (size_t i = 0; i < cols.size(); ++i) md << "|---";
+  md << "|\n| " << (valid ? num(100.0 * score_sum / valid) : "n/a");
+  for (auto& c : cols) md << " | " << (cnt[c] ? num(100.0 * sum[c] / cnt[c]) : "n/a");
+  md << " |\n\nValues on the 0-100 scale (mean of per-scene values).\n";
+  // Worst scenes with pictures.
+  std::vector<const SceneResult*> order;
+  for (auto& r : results)
+    if (r.valid) order.push_back(&r);
+  std::stable_sort(order.begin(), order.end(), [](auto* a, auto* b) { return a->row.score < b->row.score; });
+  if (!order.empty() && opt.worst_pngs > 0) {
+    md << "\n## Worst scenes\n\n";
+    for (int i = 0; i < opt.worst_pngs && i < static_cast<int>(order.size()); ++i) {
+      const SceneResult& r = *order[i];
+      std::string file = "worst_" + std::to_string(i + 1) + ".png";
+      if (r.scorer) {
+        try {
+          draw_scene_png(dir + "/" + file, *r.scorer, r);
+        } catch (const std::exception&) {
+        }
+      }
+      md << i + 1 << ". `" << r.name << "` score " << num(r.row.score) << " — " << reasons(r.row, v2) << " ![](" << file
+         << ")\n";
+    }
+  }
+  write_file_atomic(dir + "/summary.md", md.str());
+}
+
+void write_nuscenes_report(const std::string& dir, const std::vector<NuscCase>& cases) {
+  make_dirs(dir);
+  std::vector<NuscSample> samples;
+  json per;
+  auto sum_json = [](const NuscSummary& s) {
+    json j;
+    j["evaluated_samples"] = s.evaluated_samples;
+    auto put = [&](const char* key, double a, double b, double c, double d, const std::array<double, 6>& ps,
+                   const std::array<double, 6>& cu) {
+      if (s.evaluated_samples == 0) {
+        j[key] = {{"1s", nullptr}, {"2s", nullptr}, {"3s", nullptr}, {"avg", nullptr}};
+        return;
+      }
+      j[key] = {{"1s", a}, {"2s", b}, {"3s", c}, {"avg", d}, {"per_step", ps}, {"cumulative", cu}};
+    };
+    put("L2_m", s.l2_1s, s.l2_2s, s.l2_3s, s.l2_avg, s.l2_per_step, s.l2_cumulative);
+    put("col_pct", s.col_1s, s.col_2s, s.col_3s, s.col_avg, s.col_per_step, s.col_cumulative);
+    put("gt_col_pct", s.gt_col_1s, s.gt_col_2s, s.gt_col_3s, s.gt_col_avg, s.gt_col_per_step, s.gt_col_cumulative);
+    if (s.evaluated_samples > 0) {
+      // "at time t" (UniAD style) values, labelled separately.
+      j["at_time"] = {{"L2_m", {{"1s", s.l2_per_step[1]}, {"2s", s.l2_per_step[3]}, {"3s", s.l2_per_step[5]}}},
+                      {"col_pct", {{"1s", s.col_per_step[1]}, {"2s", s.col_per_step[3]}, {"3s", s.col_per_step[5]}}}};
+    }
+    return j;
+  };
+  for (auto& c : cases) {
+    NuscSample s = sparsedrive_sample(c);
+    samples.push_back(s);
+    per[c.name]["sparsedrive"] = sum_json(summarize({s}));
+  }
+  NuscSummary agg = summarize(samples);
+  json out;
+  out["format"] = "nuscenes-plan-result/1";
+  out["conventions"]["sparsedrive"]["label"] =
+      "SparseDrive released planning_eval.py: rotated ego box vs every annotated box with lidar points, averaged up to t";
+  out["cases"] = per;
+  out["aggregate"]["sparsedrive"] = sum_json(agg);
+  out["nuscenes"]["sparsedrive"] = sum_json(agg);
+  write_file_atomic(dir + "/summary.json", out.dump(1) + "\n");
+  std::ostringstream csv;
+  csv << "case,evaluated,L2_1s,L2_2s,L2_3s,L2_avg,col_1s,col_2s,col_3s,col_avg\n";
+  for (size_t i = 0; i < cases.size(); ++i) {
+    NuscSummary s = summarize({samples[i]});
+    csv << csv_escape(cases[i].name) << "," << s.evaluated_samples << "," << num(s.l2_1s) << "," << num(s.l2_2s) << ","
+        << num(s.l2_3s) << "," << num(s.l2_avg) << "," << num(s.col_1s) << "," << num(s.col_2s) << "," << num(s.col_3s)
+        << "," << num(s.col_avg) << "\n";
+  }
+  write_file_atomic(dir + "/scenes.csv", csv.str());
+  std::ostringstream md;
+  md << "# nuScenes open-loop planning (averaged up to t)\n\n| convention | L2 1s | 2s | 3s | avg | Col% 1s | 2s | 3s | avg |\n"
+     << "|---|---|---|---|---|---|---|---|---|\n| sparsedrive (box overlap) | " << num(agg.l2_1s) << " | " << num(agg.l2_2s)
+     << " | " << num(agg.l2_3s) << " | " << num(agg.l2_avg) << " | " << num(agg.col_1s) << " | " << num(agg.col_2s)
+     << " | " << num(agg.col_3s) << " | " << num(agg.col_avg) << " |\n\n" << agg.evaluated_samples
+     << " evaluated samples of " << cases.size() << ".\n";
+  write_file_atomic(dir + "/summary.md", md.str());
+}
+
+void draw_scene_png(const std::string& path, const SceneScorer& sc, const SceneResult& r) {
+  const int W = 800;
+  const auto& c = sc.cache();
+  double cx = c.initial.x, cy = c.initial.y, ext = 30.0;
+  if (!r.simulated.empty()) {
+    double minx = c.initial.x, maxx = minx, miny = c.initial.y, maxy = miny;
+    for (auto& s : r.simulated) {
+      minx = std::min(minx, s.x), maxx = std::max(maxx, s.x), miny = std::min(miny, s.y), maxy = std::max(maxy, s.y);
+    }
+    cx = (minx + maxx) / 2, cy = (miny + maxy) / 2;
+    ext = std::max(30.0, std::max(maxx - minx, maxy - miny) / 2 + 15.0);
+  }
+  const double ppm = (W / 2.0) / ext;
+  cv::Mat img(W, W, CV_8UC3, cv::Scalar(40, 40, 40));
+  auto P = [&](double x, double y) {
+    return cv::Point(static_cast<int>(std::lround((x - cx) * ppm + W / 2)), static_cast<int>(std::lround(W / 2 - (y - cy) * ppm)));
+  };
+  auto poly = [&](const std::vector<geom::Vec2>& ring, cv::Scalar col, bool fill, int th = 1) {
+    std::vector<cv::Point> pts;
+    for (auto& v : ring) pts.push_back(P(v.x, v.y));
+    if (pts.size() < 2) return;
+    if (fill)
+      cv::fillPoly(img, std::vector<std::vector<cv::Point>>{pts}, col, cv::LINE_AA);
+    else
+      cv::polylines(img, std::vector<std::vector<cv::Point>>{pts}, true, col, th, cv::LINE_AA);
+  };
+  for (auto& p : c.drivable.polygons)
+    if (p.layer == MapLayer::Roadblock || p.layer == MapLayer::Intersection || p.layer == MapLayer::Carpark)
+      poly(p.ring, p.layer == MapLayer::Carpark ? cv::Scalar(90, 80, 70) : cv::Scalar(85, 85, 85), true);
+  for (auto& p : c.drivable.polygons)
+    if (p.layer == MapLayer::Lane || p.layer == MapLayer::LaneConnector) poly(p.ring, cv::Scalar(120, 120, 120), false);
+  for (size_t i = 1; i < c.centerline.states.size(); ++i)
+    cv::line(img, P(c.centerline.states[i - 1].x, c.centerline.states[i - 1].y), P(c.centerline.states[i].x, c.centerline.states[i].y),
+             cv::Scalar(0, 200, 255), 1, cv::LINE_AA);
+  int focus = r.row.collision_step >= 0 ? r.row.collision_step : (r.row.ttc_step >= 0 ? r.row.ttc_step : (r.row.dac_step >= 0 ? r.row.dac_step : 0));
+  if (focus < c.observation.num_steps())
+    for (auto& o : c.observation.at(focus))
+      poly(o.ring, o.red_light ? cv::Scalar(0, 0, 200) : (scene::is_static_type(o.type) ? cv::Scalar(0, 165, 255) : cv::Scalar(255, 150, 50)),
+           !o.red_light, 2);
+  for (size_t t = 0; t < sc.pdm_states().size(); t += 5) {
+    auto e = ego_coords(sc.pdm_states()[t].x, sc.pdm_states()[t].y, sc.pdm_states()[t].heading);
+    poly({e.c[0], e.c[1], e.c[2], e.c[3]}, cv::Scalar(200, 200, 0), false);
+  }
+  for (size_t t = 0; t < r.simulated.size(); ++t) {
+    bool bad = (t < r.row.off_road.size() && r.row.off_road[t]) || (t < r.row.collided.size() && r.row.collided[t]);
+    if (t % 5 != 0 && !bad && static_cast<int>(t) != focus) continue;
+    auto e = ego_coords(r.simulated[t].x, r.simulated[t].y, r.simulated[t].heading);
+    poly({e.c[0], e.c[1], e.c[2], e.c[3]}, bad || static_cast<int>(t) == focus ? cv::Scalar(0, 0, 255) : cv::Scalar(0, 220, 0), false, 2);
+  }
+  char label[256];
+  std::snprintf(label, sizeof label, "%s  score %.3f  NC %.1f DAC %.0f TTC %.0f EP %.2f", r.name.c_str(), r.row.score, r.row.nc,
+                r.row.dac, r.row.ttc, r.row.ep);
+  cv::putText(img, label, cv::Point(10, 24), cv::FONT_HERSHEY_SIMPLEX, 0.55, cv::Scalar(255, 255, 255), 1, cv::LINE_AA);
+  cv::putText(img, "green: simulated ego (0.5 s), red: infraction step, cyan: PDM-Closed, yellow: centreline",
+              cv::Point(10, W - 12), cv::FONT_HERSHEY_SIMPLEX, 0.42, cv::Scalar(220, 220, 220), 1, cv::LINE_AA);
+  std::vector<uchar> buf;
+  cv::imencode(".png", img, buf);
+  write_file_atomic(path, std::string(buf.begin(), buf.end()));
+}
+
+namespace {
+std::mutex g_src_mu;
+SceneListFn g_list;
+SceneLoadFn g_load;
+}  // namespace
+
+void set_scene_source(SceneListFn list, SceneLoadFn load) {
+  std::lock_guard<std::mutex> l(g_src_mu);
+  g_list = std::move(list);
+  g_load = std::move(load);
+}
+
+std::vector<std::string> list_scenes(const std::string& dir, const std::string& split) {
+  {
+    std::lock_guard<std::mutex> l(g_src_mu);
+    if (g_list) return g_list(dir, split);
+  }
+  std::vector<std::string> out;
+  fs::path p = fs::path(dir) / split;
+  if (fs::is_directory(p)) {
+    for (auto& e : fs::recursive_directory_iterator(p))
+      if (e.is_regular_file() && e.path().extension() == ".json") out.push_back(e.path().string());
+    std::sort(out.begin(), out.end());
+  }
+  if (out.empty()) throw Error(dir + ": no scenes for split '" + split + "' (expected " + p.string() + "/*.json)");
+  return out;
+}
+
+scene::Scene load_scene(const std::string& id) {
+  {
+    std::lock_guard<std::mutex> l(g_src_mu);
+    if (g_load) return g_load(id);
+  }
+  return scene::scene_from_json(read_file(id), id);
+}
+
+}  // namespace prix::eval
