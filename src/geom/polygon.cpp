@@ -110,6 +110,13 @@ Geometry buffer(const Geometry& g, double width, int quadsegs) {
   return checked(GEOSBuffer_r(ctx(), g.get(), width, quadsegs), "buffer");
 }
 
+Geometry convex_hull(const std::vector<Vec2>& points) {
+  std::vector<GEOSGeometry*> parts;
+  for (auto& p : points) parts.push_back(make_point(p).release());
+  Geometry c = checked(GEOSGeom_createCollection_r(ctx(), GEOS_MULTIPOINT, parts.data(), (unsigned)parts.size()), "multipoint");
+  return checked(GEOSConvexHull_r(ctx(), c.get()), "convex hull");
+}
+
 Prepared::Prepared(Geometry g) : g_(std::move(g)) { prep_ = GEOSPrepare_r(ctx(), g_.get()); }
 Prepared::~Prepared() {
   if (prep_) GEOSPreparedGeom_destroy_r(ctx(), (const GEOSPreparedGeometry*)prep_);

@@ -47,6 +47,7 @@ double distance(const Geometry& a, const Geometry& b);
 Geometry union_all(const std::vector<Ring>& rings);            // unary union
 Geometry intersection(const Geometry& a, const Geometry& b);
 Geometry buffer(const Geometry& g, double width, int quadsegs = 16);
+Geometry convex_hull(const std::vector<Vec2>& points);
 // A prepared geometry for many repeated predicate queries against the same polygon.
 class Prepared {
  public:

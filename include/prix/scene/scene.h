@@ -106,6 +106,7 @@ struct LaneMarking {
   geom::Polyline line;
   bool dashed = false;
   bool yellow = false;
+  double width_m = 0.15;  // painted width (stop lines are wider)
 };
 
 struct Map {

@@ -1,0 +1,55 @@
+// Internal: actors, lights and the joint 10 Hz simulation of traffic + expert.
+#pragma once
+#include <set>
+#include <string>
+#include <vector>
+
+#include "prix/world/network.h"
+
+namespace prix::world {
+
+struct Lights {
+  double g0 = -100, g1 = 100;  // phase 0 green in [g0, g1); phase 1 green when t < g0-2 or t >= g1+2
+  double ego_reaction_s = 0.6;  // the expert leaves a stop line this long after green
+  bool red(int phase, double t) const {
+    if (phase == 0) return !(t >= g0 && t < g1);
+    return !(t < g0 - 2 || t >= g1 + 2);
+  }
+};
+
+struct Actor {
+  enum Kind { Ego, Car, Ped, Static } kind = Car;
+  scene::AgentType type = scene::AgentType::Vehicle;
+  std::string token;
+  Path path;
+  bool has_path = false;
+  double s = 0, v = 0, a = 0;
+  double length = 4.6, width = 1.9, height = 1.6;
+  // IDM
+  double v0 = 12, T = 1.4, amax = 1.6, b = 2.0, s0 = 2.5, alat = 2.5;
+  double brake_t = 1e9, brake_decel = 0, brake_v = 0;
+  double start_t = -1e9;   // pedestrians wait until then
+  geom::Pose2 pose;        // static objects: centre
+  std::set<std::string> committed;
+  // derived each step
+  geom::Pose2 center;
+  double vx = 0, vy = 0;
+  double kappa = 0;
+  bool moving() const { return kind != Static && v > 0.05; }
+};
+
+struct StepRecord {
+  std::vector<geom::Pose2> center;
+  std::vector<double> vx, vy;
+  geom::Pose2 ego_rear;
+  double ego_v = 0, ego_a = 0, ego_kappa = 0;
+};
+
+constexpr double kDt = 0.1;
+constexpr int kSteps = 65;           // t = -1.5 ... 5.0
+constexpr double kT0 = -1.5;
+
+// Runs the simulation; actors[0] is the ego (its path point is the rear axle).
+std::vector<StepRecord> simulate(std::vector<Actor>& actors, const Net& net, const Lights& lights);
+
+}  // namespace prix::world

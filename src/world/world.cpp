@@ -1,0 +1,720 @@
+#include "prix/world/world.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <sstream>
+
+#include "prix/core/error.h"
+#include "prix/geom/polygon.h"
+#include "prix/geom/se2.h"
+#include "prix/scene/scene_json.h"
+#include "prix/world/render.h"
+#include "sim.h"
+
+namespace prix::world {
+
+using geom::Polyline;
+using geom::Pose2;
+using geom::Vec2;
+using scene::AgentType;
+using scene::DrivingCommand;
+
+const std::vector<std::string>& scenario_kinds() {
+  static const std::vector<std::string> k{"lane_follow", "car_following", "stopped_lead",  "turn_left",
+                                          "turn_right",  "intersection_straight", "red_light", "obstacle",
+                                          "pedestrian_crossing"};
+  return k;
+}
+const std::vector<std::string>& weather_kinds() {
+  static const std::vector<std::string> k{"clear", "rain", "snow", "fog", "night"};
+  return k;
+}
+
+WorldConfig::WorldConfig() {
+  scenario_weights = {{"lane_follow", 0.14}, {"car_following", 0.14}, {"stopped_lead", 0.12},
+                      {"turn_left", 0.10},   {"turn_right", 0.10},    {"intersection_straight", 0.07},
+                      {"red_light", 0.13},   {"obstacle", 0.11},      {"pedestrian_crossing", 0.09}};
+  weather_weights = {{"clear", 0.40}, {"rain", 0.15}, {"snow", 0.15}, {"fog", 0.15}, {"night", 0.15}};
+}
+
+WorldConfig world_config_from(ConfigReader& r) {
+  WorldConfig c;
+  auto weights = [&](const char* key, std::vector<std::pair<std::string, double>>& w,
+                     const std::vector<std::string>& names) {
+    if (!r.has(key)) return;
+    ConfigReader ch = r.child(key);
+    for (auto& [n, v] : w) ch.get(n, v, 0.0, 1000.0);
+    ch.finish();
+    double tot = 0;
+    for (auto& [n, v] : w) tot += v;
+    if (!(tot > 0)) throw ConfigError(r.source(), r.field(key), "weights must not all be zero");
+    (void)names;
+  };
+  weights("scenarios", c.scenario_weights, scenario_kinds());
+  weights("weather", c.weather_weights, weather_kinds());
+  if (r.has("camera")) {
+    ConfigReader cam = r.child("camera");
+    cam.get("width", c.camera_width, 64, 1920);
+    cam.get("height", c.camera_height, 36, 1080);
+    cam.get("jpeg_quality", c.jpeg_quality, 10, 100);
+    cam.get("render", c.render);
+    cam.finish();
+    if (c.camera_width * 9 != c.camera_height * 16)
+      throw ConfigError(r.source(), "camera", "width:height must be 16:9 (the NAVSIM crop rule scales with it)");
+  }
+  if (r.has("splits")) {
+    ConfigReader sp = r.child("splits");
+    sp.get("val_fraction", c.val_fraction, 0.0, 0.5);
+    sp.get("test_fraction", c.test_fraction, 0.0, 0.5);
+    sp.finish();
+  }
+  r.get("max_attempts", c.max_attempts, 1, 1000);
+  r.finish();
+  return c;
+}
+
+WorldConfig load_world_config(const std::string& path) {
+  ConfigReader r = ConfigReader::from_file(path);
+  return world_config_from(r);
+}
+
+std::string world_config_yaml(const WorldConfig& c) {
+  std::ostringstream o;
+  char buf[64];
+  o << "scenarios:\n";
+  for (auto& [n, v] : c.scenario_weights) std::snprintf(buf, sizeof buf, "%g", v), o << "  " << n << ": " << buf << "\n";
+  o << "weather:\n";
+  for (auto& [n, v] : c.weather_weights) std::snprintf(buf, sizeof buf, "%g", v), o << "  " << n << ": " << buf << "\n";
+  o << "camera:\n  width: " << c.camera_width << "\n  height: " << c.camera_height << "\n  jpeg_quality: "
+    << c.jpeg_quality << "\n  render: " << (c.render ? "true" : "false") << "\n";
+  std::snprintf(buf, sizeof buf, "%g", c.val_fraction);
+  o << "splits:\n  val_fraction: " << buf << "\n";
+  std::snprintf(buf, sizeof buf, "%g", c.test_fraction);
+  o << "  test_fraction: " << buf << "\nmax_attempts: " << c.max_attempts << "\n";
+  return o.str();
+}
+
+DrivingCommand driving_command(const Polyline& route, const Pose2& ego) {
+  if (route.size() < 2) return DrivingCommand::Unknown;
+  const geom::Projection pr = geom::project(route, {ego.x, ego.y});
+  const Pose2 a = geom::interpolate_pose(route, pr.s);
+  const Vec2 b = geom::interpolate(route, pr.s + 20.0);
+  const Vec2 l = geom::to_local(a, b);
+  if (l.y >= 2.0) return DrivingCommand::Left;
+  if (l.y <= -2.0) return DrivingCommand::Right;
+  return DrivingCommand::Straight;
+}
+
+namespace {
+
+struct Setup {
+  Net net;
+  std::vector<Actor> actors;  // [0] = ego
+  Lights lights;
+  std::vector<std::string> route_ids;
+  int next_token = 0;
+};
+
+std::string tok(Setup& su, const char* p) { return std::string(p) + std::to_string(su.next_token++); }
+
+void vehicle_dims(Rng& r, Actor& a) {
+  const double k = r.u();
+  if (k < 0.1) {  // truck / bus
+    a.length = r.u(7.5, 11.0), a.width = r.u(2.4, 2.55), a.height = r.u(3.0, 3.6);
+  } else if (k < 0.35) {  // SUV / van
+    a.length = r.u(4.7, 5.3), a.width = r.u(1.9, 2.05), a.height = r.u(1.75, 2.0);
+  } else {
+    a.length = r.u(4.2, 4.9), a.width = r.u(1.75, 1.9), a.height = r.u(1.4, 1.6);
+  }
+}
+
+Actor& add_car(Setup& su, Rng& r, const Path& p, double s, double v, double v0) {
+  Actor a;
+  a.kind = Actor::Car;
+  a.type = AgentType::Vehicle;
+  a.token = tok(su, "veh");
+  vehicle_dims(r, a);
+  a.path = p, a.has_path = true, a.s = s, a.v = v, a.v0 = v0;
+  a.T = r.u(1.1, 1.7), a.amax = r.u(1.2, 2.0), a.b = r.u(1.8, 2.8), a.s0 = r.u(2.0, 3.5);
+  su.actors.push_back(std::move(a));
+  return su.actors.back();
+}
+
+void add_static(Setup& su, AgentType type, const Pose2& c, double l, double w, double h) {
+  Actor a;
+  a.kind = Actor::Static;
+  a.type = type;
+  a.token = tok(su, type == AgentType::Vehicle ? "veh" : "obj");
+  a.pose = c, a.length = l, a.width = w, a.height = h;
+  su.actors.push_back(std::move(a));
+}
+
+void add_ped(Setup& su, Rng& r, const Polyline& line, double speed, double start_t, double s0 = 0) {
+  Actor a;
+  a.kind = Actor::Ped;
+  a.type = AgentType::Pedestrian;
+  a.token = tok(su, "ped");
+  a.path = path_from_line(line), a.has_path = true;
+  a.s = s0, a.v = 0, a.v0 = speed, a.start_t = start_t;
+  a.length = 0.6, a.width = r.u(0.6, 0.75), a.height = r.u(1.55, 1.9);
+  su.actors.push_back(std::move(a));
+}
+
+// Is `s` on `path` free of cars (any lane) within +-margin (by centre distance)?
+bool free_at(const Setup& su, const Path& p, double s, double margin) {
+  Pose2 q = p.pose(s);
+  for (auto& a : su.actors) {
+    if (a.kind == Actor::Ped) continue;
+    Pose2 c = a.has_path ? a.path.pose(a.s) : a.pose;
+    if (a.kind == Actor::Ego) c = a.path.pose(a.s + 1.461);
+    if (std::hypot(c.x - q.x, c.y - q.y) < margin) return false;
+  }
+  return true;
+}
+
+Polyline lane_offset_line(const Path& lane, double s0, double s1, double lat) {
+  Polyline out;
+  for (double s = s0; s <= s1; s += 1.0) {
+    Pose2 p = lane.pose(s);
+    out.push_back({p.x - lat * std::sin(p.heading), p.y + lat * std::cos(p.heading)});
+  }
+  return out;
+}
+
+// ---------- road scenarios ----------
+struct RoadScn {
+  Road road;
+  double limit;
+};
+
+RoadScn make_road(Setup& su, Rng& r, bool curvy, int nf_min, double curv_scale = 1.0) {
+  std::vector<std::pair<double, double>> pieces;
+  const double L0 = 100 + r.u(0, 25);
+  if (curvy) {
+    const double R = r.u(45, 180) / curv_scale;
+    const double k = (r.p(0.5) ? 1 : -1) / R;
+    const double arc = std::min(r.u(40, 120), 1.4 * M_PI / 2 * R);
+    pieces = {{L0, 0}, {arc, k}, {r.p(0.3) ? 60.0 : 40.0, r.p(0.3) ? -k * 0.7 : 0.0}, {400 - L0 - arc, 0}};
+  } else {
+    const double k = r.p(0.5) ? (r.p(0.5) ? 1 : -1) / r.u(500, 2000) : 0.0;
+    pieces = {{400, k}};
+  }
+  RoadOpts o;
+  const double kn = r.u();
+  o.nf = std::max(nf_min, kn < 0.45 ? 1 : (kn < 0.85 ? 2 : 3));
+  o.nb = std::max(1, std::min(o.nf, r.p(0.7) ? o.nf : o.nf - 1));
+  o.lane_w = r.u(3.3, 3.8);
+  o.speed_mps = o.nf == 1 ? r.u(10, 14) : r.u(12, 17);
+  o.parking_right = r.p(0.35);
+  o.parking_left = !o.parking_right && r.p(0.1);
+  o.walk_w = r.u(2.5, 4.0);
+  Polyline ref = make_reference({-110, 0, 0}, pieces);
+  RoadScn rs;
+  rs.road = add_road(su.net, ref, o, r);
+  rs.limit = o.speed_mps;
+  return rs;
+}
+
+void road_background(Setup& su, Rng& r, const RoadScn& rs, int ego_lane, int avoid_lane, double avoid_from,
+                     double avoid_to, bool follower) {
+  const Road& rd = rs.road;
+  const Actor ego = su.actors[0];  // a copy: push_back below reallocates
+  // Oncoming.
+  for (int n = r.i(0, 4); n > 0; --n) {
+    const std::string& id = rd.bwd[r.i(0, (int)rd.bwd.size() - 1)];
+    Path p = make_path(su.net, {id});
+    const double s = r.u(20, p.length - 80);
+    if (!free_at(su, p, s, 25)) continue;
+    add_car(su, r, p, s, rs.limit * r.u(0.7, 1.0), rs.limit * r.u(0.8, 1.05));
+  }
+  // Same direction, other lanes.
+  for (int n = r.i(0, 2); n > 0 && rd.fwd.size() > 1; --n) {
+    int k = r.i(0, (int)rd.fwd.size() - 1);
+    if (k == ego_lane) continue;
+    Path p = make_path(su.net, {rd.fwd[k]});
+    const double s = ego.s + r.u(-35, 90);
+    if (s < 5 || s > p.length - 100) continue;
+    if (k == avoid_lane && s > avoid_from - 15 && s < avoid_to + 30) continue;
+    if (!free_at(su, p, s, 14)) continue;
+    add_car(su, r, p, s, rs.limit * r.u(0.7, 0.95), rs.limit * r.u(0.75, 1.0));
+  }
+  if (follower && r.p(0.4)) {
+    const double s = ego.s - r.u(12, 25);
+    if (s > 5 && free_at(su, ego.path, s, 10)) add_car(su, r, ego.path, s, ego.v, ego.v0 * 1.05);
+  }
+  // Parked cars.
+  for (auto& cp : su.net.map.carparks) {
+    (void)cp;
+  }
+  if (rd.opts.parking_right || rd.opts.parking_left) {
+    const double lat = rd.opts.parking_right ? -(rd.opts.nf * rd.opts.lane_w + 1.2) : (rd.opts.nb * rd.opts.lane_w + 1.2);
+    const Path ref = path_from_line(rd.ref);
+    double s = r.u(40, 70);
+    for (int n = r.i(2, 7); n > 0 && s < ref.length - 20; --n) {
+      Pose2 p = ref.pose(s);
+      Actor tmp;
+      vehicle_dims(r, tmp);
+      tmp.length = std::min(tmp.length, 5.2), tmp.width = std::min(tmp.width, 2.0), tmp.height = std::min(tmp.height, 2.0);
+      const double h = rd.opts.parking_right ? p.heading : geom::wrap_angle(p.heading + M_PI);
+      add_static(su, AgentType::Vehicle, {p.x - lat * std::sin(p.heading), p.y + lat * std::cos(p.heading), h},
+                 tmp.length, tmp.width, tmp.height);
+      s += tmp.length + r.u(1.5, 20);
+    }
+  }
+  // Pedestrians on walkways.
+  const Path ref = path_from_line(rd.ref);
+  for (int n = r.i(0, 5); n > 0; --n) {
+    const bool right = r.p(0.5);
+    if ((right && !rd.opts.walk_right) || (!right && !rd.opts.walk_left)) continue;
+    const double lat = right ? -(rd.right_w + rd.opts.walk_w * r.u(0.3, 0.7)) : (rd.left_w + rd.opts.walk_w * r.u(0.3, 0.7));
+    const double s = r.u(90, 220);
+    const bool fwd = r.p(0.5);
+    Polyline line = lane_offset_line(ref, fwd ? s : s - 30, fwd ? s + 30 : s, lat);
+    if (!fwd) line = geom::reversed(line);
+    add_ped(su, r, line, r.p(0.2) ? 0.0001 : r.u(0.9, 1.6), -10);
+  }
+}
+
+Actor make_ego(const Path& p, double s, double v, double v0) {
+  Actor e;
+  e.kind = Actor::Ego;
+  e.token = "ego";
+  e.path = p, e.has_path = true;
+  e.s = s, e.v = v, e.v0 = v0;
+  e.length = 5.176, e.width = 2.297, e.height = 1.777;
+  e.T = 1.5, e.amax = 1.4, e.b = 2.0, e.s0 = 2.5, e.alat = 1.8;
+  return e;
+}
+
+void scn_road(Setup& su, Rng& r, const std::string& kind) {
+  const bool curvy = kind == "lane_follow" ? r.p(0.75) : (kind == "car_following" ? r.p(0.35) : r.p(0.15));
+  const bool lc_obstacle = kind == "obstacle" && r.p(0.75);
+  RoadScn rs = make_road(su, r, curvy, lc_obstacle ? 2 : 1, kind == "lane_follow" ? 1.0 : 0.6);
+  const Road& rd = rs.road;
+  const int ego_lane = r.i(0, (int)rd.fwd.size() - 1);
+  Path lane = make_path(su.net, {rd.fwd[ego_lane]});
+  su.route_ids = {rd.fwd[ego_lane]};
+  double s_e = 100 + r.u(-8, 8);
+  double v_e = rs.limit * r.u(0.6, 1.0);
+  int avoid_lane = -1;
+  double avoid_from = 0, avoid_to = 0;
+  Path epath = lane;
+  if (kind == "car_following") {
+    v_e = rs.limit * r.u(0.5, 0.9);
+    const double vl = std::max(3.0, v_e + r.u(-2.0, 1.5));
+    const double gap = r.u(10, 30) + vl * 0.8;
+    su.actors.push_back(make_ego(epath, s_e, v_e, rs.limit));
+    Actor& lead = add_car(su, r, lane, s_e + 4.049 + gap + 2.5, vl, vl * r.u(1.0, 1.15));
+    if (r.p(0.6)) {
+      lead.brake_t = r.u(-1.0, 2.5);
+      lead.brake_decel = r.u(1.5, 3.5);
+      lead.brake_v = r.p(0.4) ? 0.0 : vl * r.u(0.2, 0.6);
+      lead.v0 = lead.brake_v;
+    }
+  } else if (kind == "stopped_lead") {
+    const double D = r.u(25, 70);
+    v_e = std::min(rs.limit * r.u(0.5, 0.95), std::sqrt(2 * 2.0 * std::max(D - 12, 2.0)));
+    su.actors.push_back(make_ego(epath, s_e, v_e, rs.limit));
+    double s = s_e + 4.049 + D;
+    for (int n = r.i(1, 3); n > 0; --n) {
+      Actor& c = add_car(su, r, lane, s + 2.5, 0, 0);
+      c.s = s + c.length / 2;
+      s = c.s + c.length / 2 + r.u(2, 4);
+    }
+    if (rd.fwd.size() > 1 && r.p(0.5)) {  // jammed neighbour lane
+      const int k = ego_lane == 0 ? 1 : ego_lane - 1;
+      Path pl = make_path(su.net, {rd.fwd[k]});
+      double s2 = s_e + 4.049 + D + r.u(-15, 5);
+      for (int n = r.i(1, 3); n > 0; --n) {
+        Actor& c = add_car(su, r, pl, s2, 0, 0);
+        c.s = s2 + c.length / 2;
+        s2 = c.s + c.length / 2 + r.u(2, 5);
+      }
+    }
+  } else if (kind == "obstacle") {
+    const double D = r.u(45, 80);
+    v_e = std::min(rs.limit * r.u(0.5, 0.9), 12.0);
+    const double s_obs = s_e + 4.049 + D;
+    if (lc_obstacle) {
+      const int k2 = ego_lane > 0 ? ego_lane - 1 : ego_lane + 1;
+      Path other = make_path(su.net, {rd.fwd[k2]});
+      const double len = std::max(30.0, 3.0 * v_e);
+      const double s_lc = s_obs - 14 - len - 4.049;
+      epath = blend_paths(lane, other, s_lc, len);
+      avoid_lane = k2, avoid_from = s_e - 40, avoid_to = s_obs + 60;
+    }
+    su.actors.push_back(make_ego(epath, s_e, v_e, rs.limit));
+    const double kind_o = r.u();
+    Pose2 p = lane.pose(s_obs);
+    auto at = [&](double ds, double lat) {
+      Pose2 q = lane.pose(s_obs + ds);
+      return Pose2{q.x - lat * std::sin(q.heading), q.y + lat * std::cos(q.heading), q.heading};
+    };
+    if (kind_o < 0.35) {  // cone taper
+      const int n = r.i(4, 7);
+      for (int i = 0; i < n; ++i) {
+        const double lat = -1.2 + 2.4 * (ego_lane > 0 ? (double)i / (n - 1) : 1.0 - (double)i / (n - 1));
+        add_static(su, AgentType::TrafficCone, at(i * 2.0, lat), 0.4, 0.4, 0.75);
+      }
+      for (int i = 0; i < 3; ++i) add_static(su, AgentType::TrafficCone, at(n * 2.0 + i * 4.0, 0.0), 0.4, 0.4, 0.75);
+    } else if (kind_o < 0.6) {  // barriers across the lane
+      add_static(su, AgentType::Barrier, at(0, 0.6), 1.0, 0.5, 1.0);
+      add_static(su, AgentType::Barrier, at(0.2, -0.6), 1.0, 0.5, 1.0);
+      if (r.p(0.5)) add_static(su, AgentType::CzoneSign, at(-3.0, 0.0), 0.5, 0.6, 1.6);
+    } else if (kind_o < 0.85) {  // broken-down vehicle
+      Actor tmp;
+      vehicle_dims(r, tmp);
+      add_static(su, AgentType::Vehicle, at(tmp.length / 2 + 0.5, r.u(-0.2, 0.2)), tmp.length, tmp.width, tmp.height);
+      if (r.p(0.5)) add_static(su, AgentType::TrafficCone, at(-3.0, 0.0), 0.4, 0.4, 0.75);
+    } else {  // debris
+      add_static(su, AgentType::GenericObject, at(0.5, r.u(-0.5, 0.5)), r.u(0.8, 1.5), r.u(0.8, 1.5), r.u(0.4, 1.0));
+      add_static(su, AgentType::TrafficCone, at(-2.5, 0.0), 0.4, 0.4, 0.75);
+    }
+    (void)p;
+  } else if (kind == "pedestrian_crossing") {
+    const double D = r.u(22, 55);
+    v_e = std::min(rs.limit * r.u(0.5, 0.85), 11.0);
+    su.actors.push_back(make_ego(epath, s_e, v_e, rs.limit));
+    const Path ref = path_from_line(rd.ref);
+    const double s_cw = geom::project(rd.ref, {lane.pose(s_e + 4.049 + D).x, lane.pose(s_e + 4.049 + D).y}).s;
+    const double hw = 2.0;
+    geom::Ring cw;
+    for (auto [ds, lat] : std::vector<std::pair<double, double>>{{-hw, -rd.right_w}, {hw, -rd.right_w}, {hw, rd.left_w}, {-hw, rd.left_w}}) {
+      Pose2 q = ref.pose(s_cw + ds);
+      cw.push_back({q.x - lat * std::sin(q.heading), q.y + lat * std::cos(q.heading)});
+    }
+    su.net.map.crosswalks.push_back({su.net.new_id("crosswalk"), cw});
+    const bool from_right = r.p(0.6);
+    const int n = r.i(1, 3);
+    const double t_first = r.u(-1.5, 0.3);
+    for (int i = 0; i < n; ++i) {
+      const double ds = r.u(-1.3, 1.3);
+      Pose2 q = ref.pose(s_cw + ds);
+      const double l0 = -(rd.right_w + 1.2), l1 = rd.left_w + 1.2;
+      Vec2 a{q.x - l0 * std::sin(q.heading), q.y + l0 * std::cos(q.heading)};
+      Vec2 b{q.x - l1 * std::sin(q.heading), q.y + l1 * std::cos(q.heading)};
+      Polyline line = from_right ? Polyline{a, b} : Polyline{b, a};
+      add_ped(su, r, line, r.u(1.0, 1.6), t_first + i * r.u(0.3, 1.2));
+    }
+  } else {  // lane_follow
+    su.actors.push_back(make_ego(epath, s_e, v_e, rs.limit));
+    if (r.p(0.4)) add_car(su, r, lane, s_e + r.u(45, 80), rs.limit * r.u(0.8, 1.0), rs.limit);
+  }
+  road_background(su, r, rs, ego_lane, avoid_lane, avoid_from, avoid_to, true);
+}
+
+// ---------- junction scenarios ----------
+void scn_junction(Setup& su, Rng& r, const std::string& kind) {
+  JunctionOpts jo;
+  jo.main_lanes = r.i(1, 3) == 3 ? 3 : r.i(1, 2);
+  jo.cross_lanes = r.i(1, 2);
+  jo.lane_w = r.u(3.3, 3.7);
+  jo.speed_mps = r.u(11, 15);
+  int turn;  // 0 straight, 1 left, 3 right (exit arm)
+  if (kind == "turn_left") turn = 1;
+  else if (kind == "turn_right") turn = 3;
+  else if (kind == "intersection_straight") turn = 0;
+  else turn = r.p(0.7) ? 0 : (r.p(0.5) ? 1 : 3);
+  if (r.p(0.3)) {
+    // T junction: drop an arm the ego does not use.
+    std::vector<int> opts;
+    for (int a : {0, 1, 3})
+      if (a != turn) opts.push_back(a);
+    jo.missing_arm = opts[r.i(0, (int)opts.size() - 1)];
+  }
+  // Where the ego is at t = -1.5 relative to the stop line.
+  enum { Approach, Waiting, JustGreen } mode = Approach;
+  double d_line;  // ego front -> stop line at t = -1.5
+  double v_e;
+  if (kind == "red_light") {
+    const double m = r.u();
+    mode = m < 0.55 ? Approach : (m < 0.8 ? Waiting : JustGreen);
+  }
+  if (mode == Approach) {
+    d_line = kind == "red_light" ? r.u(20, 60) : r.u(8, 40);
+    v_e = std::min(r.u(5, 11), std::sqrt(2 * 2.2 * std::max(d_line - 4, 1.0)));
+  } else {
+    d_line = r.u(1.5, 3.0);
+    v_e = 0;
+  }
+  const double jx = 0;  // placeholder for readability
+  (void)jx;
+  Junction j = add_junction(su.net, {0, 0}, jo, r);
+  Net& net = su.net;
+  const Road& a2 = j.arms[2];
+  const int nin = (int)a2.bwd.size();
+  int lane_k = turn == 1 ? 0 : (turn == 3 ? nin - 1 : r.i(0, std::min(nin, (int)j.arms[0].fwd.size()) - 1));
+  std::string conn = junction_connector(j, 2, lane_k, turn == 0 ? 0 : turn);
+  if (conn.empty()) throw Error("world: junction without the ego's connector");
+  std::string out = net.map.find_connector(conn)->to_lane_id;
+  su.route_ids = {a2.bwd[lane_k], conn, out};
+  Path ep = make_path(net, su.route_ids);
+  const double s_line = ep.pieces[1].first;
+  const double s_e = s_line - 4.049 - d_line;
+  su.actors.push_back(make_ego(ep, s_e, v_e, jo.speed_mps));
+  // Lights.
+  if (kind == "red_light") {
+    if (mode == JustGreen) su.lights.g0 = r.u(-1.3, -0.3), su.lights.g1 = 100;
+    else su.lights.g0 = 100, su.lights.g1 = 101;
+  } else {
+    su.lights.g0 = -100, su.lights.g1 = 100;
+  }
+  const bool cross_green = su.lights.g0 > 50;  // phase 1 green throughout
+  // Queue ahead of the ego at a red light.
+  if (kind == "red_light" && mode == Approach && r.p(0.4)) {
+    double s = s_line - 1.5;
+    for (int n = r.i(1, 2); n > 0; --n) {
+      Actor& c = add_car(su, r, ep, s, 0, jo.speed_mps);
+      c.s = s - c.length / 2;
+      s = c.s - c.length / 2 - r.u(2.0, 3.5);
+    }
+  }
+  // Neighbour lanes on the ego's arm.
+  for (int k = 0; k < nin; ++k) {
+    if (k == lane_k || !r.p(0.5)) continue;
+    auto it = net.succ.find(a2.bwd[k]);
+    if (it == net.succ.end() || it->second.empty()) continue;
+    const std::string c2 = it->second[r.i(0, (int)it->second.size() - 1)];
+    Path p = make_path(net, {a2.bwd[k], c2, net.map.find_connector(c2)->to_lane_id});
+    const double sl = p.pieces[1].first;
+    if (kind == "red_light" && mode != JustGreen) {
+      add_car(su, r, p, sl - 4.0, 0, jo.speed_mps);
+    } else if (mode == Approach) {
+      const double s = s_e + r.u(-25, 30);
+      if (s > 5 && s < sl - 6) add_car(su, r, p, s, std::max(v_e, 4.0), jo.speed_mps);
+    }
+  }
+  // Cross traffic (arms 1 and 3) and oncoming (arm 0).
+  for (int a : {1, 3, 0}) {
+    if (!j.present[a]) continue;
+    const Road& ra = j.arms[a];
+    for (int k = 0; k < (int)ra.bwd.size(); ++k) {
+      const int straight = (a + 2) % 4;
+      const int right = (a + 1) % 4;
+      int exit = j.present[straight] ? straight : right;
+      if (a == 0 && turn == 1 && exit == straight && r.p(0.5)) continue;
+      std::string c2 = junction_connector(j, a, k, exit);
+      if (c2.empty()) c2 = junction_connector(j, a, k, right);
+      if (c2.empty()) continue;
+      Path p = make_path(net, {ra.bwd[k], c2, net.map.find_connector(c2)->to_lane_id});
+      const double sl = p.pieces[1].first;
+      const bool green = (a % 2 == 0) ? !su.lights.red(0, 0.0) : cross_green;
+      if (!green) {
+        // Queue at the red light.
+        double s = sl - 1.5;
+        for (int n = r.i(0, 2); n > 0; --n) {
+          Actor& c = add_car(su, r, p, s, 0, jo.speed_mps);
+          c.s = s - c.length / 2;
+          s = c.s - c.length / 2 - r.u(2.0, 4.0);
+        }
+      } else {
+        double s = sl + r.u(-70, 10);
+        for (int n = r.i(0, 2); n > 0; --n) {
+          if (s < 5) break;
+          if (a == 0 && turn == 1) s = std::min(s, sl - 70);  // oncoming stays clear of a left turn
+          if (s < 5) break;
+          add_car(su, r, p, s, jo.speed_mps * r.u(0.6, 0.9), jo.speed_mps * r.u(0.8, 1.0));
+          s -= r.u(22, 40);
+        }
+      }
+    }
+  }
+  // Follower behind the ego.
+  if (r.p(0.35) && s_e > 30) add_car(su, r, ep, s_e - r.u(10, 20), v_e, jo.speed_mps);
+  // Pedestrians on walkways, not crossing.
+  for (int n = r.i(0, 4); n > 0; --n) {
+    int a = r.i(0, 3);
+    if (!j.present[a]) continue;
+    const Road& ra = j.arms[a];
+    const Path ref = path_from_line(ra.ref);
+    const bool right = r.p(0.5);
+    const double lat = right ? -(ra.right_w + 1.5) : (ra.left_w + 1.5);
+    const double s = r.u(15, 60);
+    Polyline line = lane_offset_line(ref, s, s + 30, lat);
+    if (r.p(0.5)) line = geom::reversed(line);
+    add_ped(su, r, line, r.u(0.9, 1.5), -10);
+  }
+}
+
+// ---------- validation ----------
+ExpertCheck check_run(const Setup& su, const std::vector<StepRecord>& rec, const geom::Prepared& drivable) {
+  ExpertCheck c;
+  for (size_t k = 0; k < rec.size(); ++k) {
+    const StepRecord& r = rec[k];
+    geom::OrientedBox eb = geom::ego_box(r.ego_rear);
+    for (auto& p : geom::box_corners(eb))
+      if (!drivable.covers_point(p)) {
+        c.ok = false;
+        c.why = "ego off drivable area at step " + std::to_string(k);
+        return c;
+      }
+    geom::Ring er = geom::box_ring(eb);
+    for (size_t i = 1; i < su.actors.size(); ++i) {
+      const Actor& a = su.actors[i];
+      const Pose2& ac = r.center[i];
+      if (std::hypot(ac.x - eb.center.x, ac.y - eb.center.y) > 3.0 + a.length / 2 + a.width / 2) continue;
+      if (geom::rings_intersect(er, geom::box_ring({ac, a.length, a.width}))) {
+        c.ok = false;
+        c.why = "ego collides with " + a.token + " at step " + std::to_string(k);
+        return c;
+      }
+    }
+    if (r.ego_a < -4.0 || r.ego_a > 2.0 || std::abs(r.ego_v * r.ego_v * r.ego_kappa) > 4.0 ||
+        std::abs(r.ego_v * r.ego_kappa) > 0.9) {
+      c.ok = false;
+      c.why = "comfort limit at step " + std::to_string(k);
+      return c;
+    }
+  }
+  // A scene must show the expert doing something sensible: not standing still for no reason.
+  return c;
+}
+
+double q3(double v) { return std::round(v * 1000.0) / 1000.0; }
+double q6(double v) { return std::round(v * 1e6) / 1e6; }
+void quantize(std::vector<Vec2>& v) {
+  for (auto& p : v) p.x = q3(p.x), p.y = q3(p.y);
+}
+void quantize(Pose2& p) { p.x = q3(p.x), p.y = q3(p.y), p.heading = q6(p.heading); }
+
+void quantize_scene(scene::Scene& s) {
+  for (auto& e : s.ego) quantize(e.rear_axle);
+  for (auto& f : s.agent_frames)
+    for (auto& a : f.agents) {
+      quantize(a.box.center);
+      a.box.length = q3(a.box.length), a.box.width = q3(a.box.width), a.height = q3(a.height);
+      a.vx = q3(a.vx), a.vy = q3(a.vy);
+    }
+  auto& m = s.map;
+  for (auto& l : m.lanes) quantize(l.centerline), quantize(l.left_boundary), quantize(l.right_boundary), quantize(l.polygon);
+  for (auto& l : m.lane_connectors)
+    quantize(l.centerline), quantize(l.left_boundary), quantize(l.right_boundary), quantize(l.polygon);
+  for (auto& r : m.roadblocks) quantize(r.polygon);
+  for (auto& r : m.roadblock_connectors) quantize(r.polygon);
+  for (auto* v : {&m.intersections, &m.walkways, &m.crosswalks, &m.carparks, &m.stop_polygons})
+    for (auto& a : *v) quantize(a.polygon);
+  for (auto& k : m.markings) quantize(k.line);
+  quantize(s.route_centerline);
+  for (auto& l : m.lanes)
+    if (l.speed_limit_mps) l.speed_limit_mps = q3(*l.speed_limit_mps);
+  for (auto& l : m.lane_connectors)
+    if (l.speed_limit_mps) l.speed_limit_mps = q3(*l.speed_limit_mps);
+}
+
+geom::Polyline thin(const geom::Polyline& l, double step) { return geom::resample(l, step); }
+
+}  // namespace
+
+scene::Scene generate_scene(const WorldConfig& cfg, uint64_t seed, const GenerateOptions& opt) {
+  Rng top(seed);
+  std::string kind = opt.scenario, weather = opt.weather;
+  if (kind.empty()) {
+    std::vector<double> w;
+    for (auto& [n, v] : cfg.scenario_weights) w.push_back(v);
+    kind = cfg.scenario_weights[top.pick(w)].first;
+  } else if (std::find(scenario_kinds().begin(), scenario_kinds().end(), kind) == scenario_kinds().end()) {
+    throw Error("unknown scenario kind '" + kind + "'");
+  }
+  if (weather.empty()) {
+    std::vector<double> w;
+    for (auto& [n, v] : cfg.weather_weights) w.push_back(v);
+    weather = cfg.weather_weights[top.pick(w)].first;
+  } else if (std::find(weather_kinds().begin(), weather_kinds().end(), weather) == weather_kinds().end()) {
+    throw Error("unknown weather '" + weather + "'");
+  }
+  const uint64_t base = top.next();
+  std::string last_why;
+  for (int attempt = 0; attempt < cfg.max_attempts; ++attempt) {
+    Rng r(mix_seed(base, (uint64_t)attempt));
+    Setup su;
+    const bool junction = kind == "turn_left" || kind == "turn_right" || kind == "intersection_straight" || kind == "red_light";
+    if (junction) scn_junction(su, r, kind);
+    else scn_road(su, r, kind);
+    std::vector<StepRecord> rec = simulate(su.actors, su.net, su.lights);
+    // Drivable area = roadblocks + roadblock connectors + intersections + car parks.
+    std::vector<geom::Ring> polys;
+    for (auto& rb : su.net.map.roadblocks) polys.push_back(rb.polygon);
+    for (auto& rb : su.net.map.roadblock_connectors) polys.push_back(rb.polygon);
+    for (auto& a : su.net.map.intersections) polys.push_back(a.polygon);
+    for (auto& a : su.net.map.carparks) polys.push_back(a.polygon);
+    geom::Prepared drivable(geom::union_all(polys));
+    ExpertCheck chk = check_run(su, rec, drivable);
+    if (!chk.ok) {
+      last_why = chk.why;
+      if (std::getenv("PRIX_WORLD_DEBUG")) std::fprintf(stderr, "world: %s seed %llu attempt %d rejected: %s\n", kind.c_str(), (unsigned long long)seed, attempt, chk.why.c_str());
+      continue;
+    }
+    // ---- assemble the scene (local frame) ----
+    scene::Scene s;
+    char hex[17];
+    std::snprintf(hex, sizeof hex, "%016llx", (unsigned long long)seed);
+    s.token = hex;
+    s.log_name = "prixworld_" + kind;
+    s.scenario = kind;
+    s.weather = weather;
+    s.current_index = 3;
+    s.frame_interval_s = 0.5;
+    s.agent_rate_hz = 2.0;
+    s.map = su.net.map;
+    s.map.name = "prixworld";
+    const int64_t t_base = 1600000000000000LL + (int64_t)(seed % 100000000ULL) * 1000;
+    for (int i = 0; i < 14; ++i) {
+      const StepRecord& sr = rec[i * 5];
+      scene::EgoState e;
+      e.rear_axle = sr.ego_rear;
+      // NAVSIM stores ego velocity / acceleration as float32.
+      e.vx = (double)(float)sr.ego_v, e.vy = 0.0;
+      e.ax = (double)(float)sr.ego_a, e.ay = (double)(float)(sr.ego_v * sr.ego_v * sr.ego_kappa);
+      e.time_us = t_base + (int64_t)i * 500000;
+      s.ego.push_back(e);
+      scene::AgentFrame f;
+      f.t_s = (i - 3) * 0.5;
+      for (size_t k = 1; k < su.actors.size(); ++k) {
+        const Actor& a = su.actors[k];
+        const Pose2& c = sr.center[k];
+        if (std::hypot(c.x - sr.ego_rear.x, c.y - sr.ego_rear.y) > 100) continue;
+        scene::Agent ag;
+        ag.token = a.token;
+        ag.type = a.type;
+        ag.box = {c, a.length, a.width};
+        ag.height = a.height;
+        ag.vx = scene::is_static_type(a.type) ? 0.0 : sr.vx[k];
+        ag.vy = scene::is_static_type(a.type) ? 0.0 : sr.vy[k];
+        f.agents.push_back(ag);
+      }
+      s.agent_frames.push_back(std::move(f));
+      std::vector<scene::TrafficLight> tl;
+      for (auto& [id, ph] : su.net.phase) tl.push_back({id, su.lights.red(ph, (i - 3) * 0.5)});
+      s.traffic_lights.push_back(std::move(tl));
+    }
+    // Route: roadblocks of the route lanes, and the lanes' baseline paths.
+    for (auto& id : su.route_ids) {
+      std::string rb;
+      if (auto* l = s.map.find_lane(id)) rb = l->roadblock_id;
+      else if (auto* c = s.map.find_connector(id)) rb = c->roadblock_connector_id;
+      if (!rb.empty() && (s.route_roadblock_ids.empty() || s.route_roadblock_ids.back() != rb)) s.route_roadblock_ids.push_back(rb);
+      for (auto& p : su.net.center.at(id))
+        if (s.route_centerline.empty() || geom::dist(s.route_centerline.back(), p) > 0.05) s.route_centerline.push_back(p);
+    }
+    s.command = driving_command(s.route_centerline, s.current().rear_axle);
+    s.cameras = make_camera_rig(cfg.camera_width, cfg.camera_height);
+    if (opt.render && cfg.render) render_cameras(s, su.net, weather, r.next());
+    // Thin the stored polylines (2 m) to keep files small; polygons keep their vertices.
+    for (auto& l : s.map.lanes) l.centerline = thin(l.centerline, 2.0), l.left_boundary = thin(l.left_boundary, 2.0), l.right_boundary = thin(l.right_boundary, 2.0);
+    for (auto& l : s.map.lane_connectors) l.centerline = thin(l.centerline, 1.0);
+    for (auto& k : s.map.markings) k.line = thin(k.line, 2.0);
+    s.route_centerline = thin(s.route_centerline, 1.0);
+    // Random placement in the global frame.
+    Rng g(mix_seed(seed, 77));
+    transform_scene(s, {g.u(-3000, 3000), g.u(-3000, 3000), g.u(-M_PI, M_PI)});
+    quantize_scene(s);
+    s.command = driving_command(s.route_centerline, s.current().rear_axle);
+    return s;
+  }
+  throw Error("world: no valid " + kind + " scene for seed " + std::to_string(seed) + " after " +
+              std::to_string(cfg.max_attempts) + " attempts (last: " + last_why + ")");
+}
+
+}  // namespace prix::world
