@@ -91,6 +91,11 @@ void TrainOptimizer::zero_grad() {
     }
 }
 
+void TrainOptimizer::discard_partial() {
+  zero_grad();
+  micro_ = 0;
+}
+
 bool TrainOptimizer::step_micro(const std::function<void()>& before_update) {
   if (++micro_ < opt_.grad_accum_steps) return false;
   torch::NoGradGuard ng;

@@ -68,6 +68,8 @@ class TrainOptimizer {
   // See the header comment. Returns true when an optimizer step happened.
   bool step_micro(const std::function<void()>& before_update = {});
   void zero_grad();
+  // Drops gradients of an unfinished accumulation group (micro_count() > 0), e.g. at epoch end.
+  void discard_partial();
   int64_t steps() const { return steps_; }          // optimizer updates so far
   int micro_count() const { return micro_; }         // micro-batches since the last update
   double last_grad_norm() const { return grad_norm_; }  // before clipping; −1 if not computed
