@@ -46,6 +46,12 @@ ResNetBlockImpl::ResNetBlockImpl(bool bneck, int64_t in_ch, int64_t width, int64
 }
 
 torch::Tensor ResNetBlockImpl::forward(const torch::Tensor& x) {
+  if (folded) {
+    auto y = torch::relu(conv1(x));
+    y = bottleneck ? conv3(torch::relu(conv2(y))) : conv2(y);
+    auto sc = downsample ? downsample[0]->as<torch::nn::Conv2dImpl>()->forward(x) : x;
+    return torch::relu(y.add_(sc));
+  }
   auto y = torch::relu(bn1(conv1(x)));
   if (bottleneck) {
     y = torch::relu(bn2(conv2(y)));
@@ -55,6 +61,35 @@ torch::Tensor ResNetBlockImpl::forward(const torch::Tensor& x) {
   }
   auto sc = downsample ? downsample->forward(x) : x;
   return torch::relu(y + sc);
+}
+
+void fold_conv_bn(torch::nn::Conv2d& conv, const torch::nn::BatchNorm2d& bn) {
+  torch::NoGradGuard g;
+  auto scale = bn->weight / torch::sqrt(bn->running_var + bn->options.eps());
+  auto bias = bn->bias - bn->running_mean * scale;
+  if (conv->bias.defined()) bias = bias + conv->bias * scale;
+  conv->weight.mul_(scale.view({-1, 1, 1, 1}));
+  conv->bias = bias.contiguous();
+}
+
+void ResNetBlockImpl::fold_batchnorm() {
+  if (folded) return;
+  fold_conv_bn(conv1, bn1);
+  fold_conv_bn(conv2, bn2);
+  if (bottleneck) fold_conv_bn(conv3, bn3);
+  if (downsample) {
+    torch::nn::Conv2d dc(std::dynamic_pointer_cast<torch::nn::Conv2dImpl>(downsample->ptr(0)));
+    fold_conv_bn(dc, torch::nn::BatchNorm2d(std::dynamic_pointer_cast<torch::nn::BatchNorm2dImpl>(downsample->ptr(1))));
+  }
+  folded = true;
+}
+
+void ResNetEncoderImpl::fold_batchnorm() {
+  if (folded) return;
+  fold_conv_bn(conv1, bn1);
+  for (auto* seq : {&layer1, &layer2, &layer3, &layer4})
+    for (size_t i = 0; i < (*seq)->size(); ++i) std::dynamic_pointer_cast<ResNetBlockImpl>((*seq)->ptr(i))->fold_batchnorm();
+  folded = true;
 }
 
 ResNetEncoderImpl::ResNetEncoderImpl(const std::string& arch, int64_t w) {
@@ -85,7 +120,7 @@ ResNetEncoderImpl::ResNetEncoderImpl(const std::string& arch, int64_t w) {
 torch::Tensor ResNetEncoderImpl::forward_stage(int stage, const torch::Tensor& x) {
   switch (stage) {
     case 0: {
-      auto y = torch::relu(bn1(conv1(x)));
+      auto y = torch::relu(folded ? conv1(x) : bn1(conv1(x)));
       y = torch::max_pool2d(y, {3, 3}, {2, 2}, {1, 1});
       return layer1->forward(y);
     }

@@ -14,11 +14,17 @@
 
 namespace prix::model {
 
+// conv <- conv * gamma / sqrt(var + eps), bias <- beta - mean * gamma / sqrt(var + eps).
+void fold_conv_bn(torch::nn::Conv2d& conv, const torch::nn::BatchNorm2d& bn);
+
 class ResNetBlockImpl : public torch::nn::Module {
  public:
   ResNetBlockImpl(bool bottleneck, int64_t in_ch, int64_t width, int64_t stride);
   torch::Tensor forward(const torch::Tensor& x);
-  bool bottleneck;
+  // Inference only: folds each BatchNorm (eval statistics) into the conv before it; the BNs are
+  // then skipped. Irreversible; the state dict no longer matches the official names.
+  void fold_batchnorm();
+  bool bottleneck, folded = false;
   torch::nn::Conv2d conv1{nullptr}, conv2{nullptr}, conv3{nullptr};
   torch::nn::BatchNorm2d bn1{nullptr}, bn2{nullptr}, bn3{nullptr};
   torch::nn::Sequential downsample{nullptr};
@@ -31,7 +37,9 @@ class ResNetEncoderImpl : public torch::nn::Module {
   ResNetEncoderImpl(const std::string& arch, int64_t base_width);
   // stage 0 = conv1, bn1, act1, maxpool, layer1; stages 1..3 = layer2..layer4.
   torch::Tensor forward_stage(int stage, const torch::Tensor& x);
+  void fold_batchnorm();  // see ResNetBlockImpl::fold_batchnorm
   std::vector<int64_t> stage_channels;
+  bool folded = false;
   torch::nn::Conv2d conv1{nullptr};
   torch::nn::BatchNorm2d bn1{nullptr};
   torch::nn::Sequential layer1{nullptr}, layer2{nullptr}, layer3{nullptr}, layer4{nullptr};

@@ -1,0 +1,103 @@
+#include "prix/infer/planner.h"
+
+#include <ATen/autocast_mode.h>
+#include <torch/torch.h>
+
+#include "prix/core/error.h"
+#include "prix/core/safetensors.h"
+#include "prix/model/weights.h"
+#include "prix/torchutil/runtime.h"
+
+namespace prix::infer {
+
+PlannerOptions PlannerOptions::faithful() {
+  PlannerOptions o;
+  o.fold_batchnorm = o.inference_mode = o.cache_value_proj = o.skip_last_ddim = false;
+  o.aux_heads = true;
+  return o;
+}
+
+model::ModelConfig config_from_weights(const std::string& weights) {
+  auto st = read_safetensors(weights);
+  auto it = st.metadata.find("model_config");
+  if (it == st.metadata.end())
+    throw FileError(weights, "no model_config in the metadata: pass the model config explicitly (--model)");
+  return model::model_config_from_yaml(it->second, weights + ":__metadata__.model_config");
+}
+
+Planner::Planner(const std::string& weights, const std::string& model_config, PlannerOptions opts) : opts_(opts) {
+  auto cfg = model_config.empty() ? config_from_weights(weights) : model::load_model_config(model_config);
+  model_ = model::PrixModel(cfg);
+  model::load_weights(weights, *model_);
+  prepare();
+}
+
+Planner::Planner(model::PrixModel m, PlannerOptions opts) : model_(std::move(m)), opts_(opts) { prepare(); }
+
+void Planner::prepare() {
+  set_threads(opts_.threads);
+  if (opts_.device == "cuda") {
+    if (!torch::cuda::is_available()) throw Error("--device cuda: this LibTorch build has no usable CUDA device");
+    device_ = torch::Device(torch::kCUDA);
+  } else if (opts_.device != "cpu") {
+    throw Error("unknown device '" + opts_.device + "' (valid: cpu, cuda)");
+  }
+  if (opts_.precision == "fp16" && opts_.device != "cuda") throw Error("--precision fp16 needs --device cuda");
+  if (opts_.precision != "fp32" && opts_.precision != "fp16" && opts_.precision != "bf16")
+    throw Error("unknown precision '" + opts_.precision + "' (valid: fp32, fp16, bf16)");
+  model_->eval();
+  for (auto& p : model_->parameters()) p.set_requires_grad(false);
+  if (opts_.fold_batchnorm) model_->_backbone->encoder->fold_batchnorm();
+  model_->to(device_);
+}
+
+PlanResult Planner::plan(const torch::Tensor& camera, const torch::Tensor& status) {
+  const auto& c = model_->config();
+  TORCH_CHECK(camera.dim() == 4 && camera.size(1) == 3 && camera.size(2) == c.image_h && camera.size(3) == c.image_w,
+              "camera must be [B,3,", c.image_h, ",", c.image_w, "], got ", camera.sizes());
+  TORCH_CHECK(status.dim() == 2 && status.size(1) == c.status_dim && status.size(0) == camera.size(0),
+              "status must be [B,", c.status_dim, "] with the camera's batch, got ", status.sizes());
+  model::ForwardOptions fo;
+  fo.noise = opts_.noise;
+  fo.aux_heads = opts_.aux_heads;
+  fo.fast.cache_value_proj = opts_.cache_value_proj;
+  fo.fast.skip_last_ddim = opts_.skip_last_ddim;
+  auto run = [&] {
+    auto cam = camera.to(device_, torch::kFloat32);
+    auto st = status.to(device_, torch::kFloat32);
+    if (opts_.precision == "fp32") return model_->forward(cam, st, fo);
+    // Autocast for conv/matmul; the rest stays float32.
+    const bool cuda = device_.is_cuda();
+    if (cuda) {
+      at::autocast::set_enabled(true);
+      at::autocast::set_autocast_gpu_dtype(opts_.precision == "fp16" ? at::kHalf : at::kBFloat16);
+    } else {
+      at::autocast::set_cpu_enabled(true);
+      at::autocast::set_autocast_cpu_dtype(at::kBFloat16);
+    }
+    auto out = model_->forward(cam, st, fo);
+    if (cuda) at::autocast::set_enabled(false);
+    else at::autocast::set_cpu_enabled(false);
+    at::autocast::clear_cache();
+    return out;
+  };
+  model::PrixOutputs out;
+  if (opts_.inference_mode) {
+    torch::InferenceMode g;
+    out = run();
+  } else {
+    torch::NoGradGuard g;
+    out = run();
+  }
+  auto cpu = [](const torch::Tensor& t) { return t.defined() ? t.to(torch::kCPU, torch::kFloat32) : t; };
+  PlanResult r;
+  r.trajectory = cpu(out.trajectory);
+  r.modes = cpu(out.trajectory_modes);
+  r.scores = cpu(out.trajectory_scores);
+  r.agent_states = cpu(out.agent_states);
+  r.agent_labels = cpu(out.agent_labels);
+  r.bev_semantic_map = cpu(out.bev_semantic_map);
+  return r;
+}
+
+}  // namespace prix::infer
