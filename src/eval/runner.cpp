@@ -342,6 +342,28 @@ void write_nuscenes_report(const std::string& dir, const std::vector<NuscCase>& 
     samples.push_back(s);
     per[c.name]["sparsedrive"] = sum_json(summarize({s}));
   }
+  auto grid_json = [](const NuscGridSummary& g) {
+    json j;
+    j["evaluated_samples"] = g.evaluated_samples;
+    if (!g.evaluated_samples) {
+      for (const char* k : {"L2_m", "col_pct", "center_col_pct"})
+        j[k] = {{"1s", nullptr}, {"2s", nullptr}, {"3s", nullptr}, {"avg", nullptr}};
+      return j;
+    }
+    j["L2_m"] = {{"1s", g.l2_1s}, {"2s", g.l2_2s}, {"3s", g.l2_3s}, {"avg", g.l2_avg}};
+    j["col_pct"] = {{"1s", g.col_1s}, {"2s", g.col_2s}, {"3s", g.col_3s}, {"avg", g.col_avg}};
+    j["center_col_pct"] = {{"1s", g.center_col_1s}, {"2s", g.center_col_2s}, {"3s", g.center_col_3s}, {"avg", g.center_col_avg}};
+    return j;
+  };
+  std::vector<NuscGridSample> vads, stps;
+  for (auto& c : cases) {
+    vads.push_back(vad_sample(c));
+    stps.push_back(stp3_sample(c));
+    per[c.name]["vad"] = grid_json(summarize_grid({vads.back()}));
+    per[c.name]["vad"]["agents_after_filters"] = vads.back().agents;
+    per[c.name]["stp3"] = grid_json(summarize_grid({stps.back()}));
+  }
+  NuscGridSummary vagg = summarize_grid(vads), sagg = summarize_grid(stps);
   NuscSummary agg = summarize(samples);
   json out;
   out["format"] = "nuscenes-plan-result/1";
@@ -350,6 +372,12 @@ void write_nuscenes_report(const std::string& dir, const std::vector<NuscCase>& 
   out["cases"] = per;
   out["aggregate"]["sparsedrive"] = sum_json(agg);
   out["nuscenes"]["sparsedrive"] = sum_json(agg);
+  out["conventions"]["vad"]["label"] = "VAD metric_stp3.py: 0.5 m occupancy grid of current-frame agents moved along their GT futures, axis-aligned ego";
+  out["conventions"]["stp3"]["label"] = "ST-P3 stp3/metrics.py: 0.5 m occupancy grid of vehicle/human instances seen in the past frames";
+  out["aggregate"]["vad"] = grid_json(vagg);
+  out["aggregate"]["stp3"] = grid_json(sagg);
+  out["nuscenes"]["vad"] = grid_json(vagg);
+  out["nuscenes"]["stp3"] = grid_json(sagg);
   write_file_atomic(dir + "/summary.json", out.dump(1) + "\n");
   std::ostringstream csv;
   csv << "case,evaluated,L2_1s,L2_2s,L2_3s,L2_avg,col_1s,col_2s,col_3s,col_avg\n";
@@ -364,7 +392,11 @@ void write_nuscenes_report(const std::string& dir, const std::vector<NuscCase>& 
   md << "# nuScenes open-loop planning (averaged up to t)\n\n| convention | L2 1s | 2s | 3s | avg | Col% 1s | 2s | 3s | avg |\n"
      << "|---|---|---|---|---|---|---|---|---|\n| sparsedrive (box overlap) | " << num(agg.l2_1s) << " | " << num(agg.l2_2s)
      << " | " << num(agg.l2_3s) << " | " << num(agg.l2_avg) << " | " << num(agg.col_1s) << " | " << num(agg.col_2s)
-     << " | " << num(agg.col_3s) << " | " << num(agg.col_avg) << " |\n\n" << agg.evaluated_samples
+     << " | " << num(agg.col_3s) << " | " << num(agg.col_avg) << " |\n";
+  for (auto& [name, g] : {std::pair<const char*, NuscGridSummary>{"vad (occupancy grid)", vagg}, {"stp3 (occupancy grid)", sagg}})
+    md << "| " << name << " | " << num(g.l2_1s) << " | " << num(g.l2_2s) << " | " << num(g.l2_3s) << " | " << num(g.l2_avg)
+       << " | " << num(g.col_1s) << " | " << num(g.col_2s) << " | " << num(g.col_3s) << " | " << num(g.col_avg) << " |\n";
+  md << "\n" << agg.evaluated_samples
      << " evaluated samples of " << cases.size() << ".\n";
   write_file_atomic(dir + "/summary.md", md.str());
 }

@@ -31,6 +31,27 @@ struct NuscSummary {
 
 // SparseDrive's released planning_eval.py on one case.
 NuscSample sparsedrive_sample(const NuscCase& c);
+
+// VAD's metric_stp3.py ("same as ST-P3"): 200x200 0.5 m occupancy grid of current-frame agents
+// moved along their GT futures, axis-aligned ego footprint. Per-sample values at 1/2/3 s are the
+// means over the first 2k steps (ADE for L2), then averaged over samples.
+struct NuscGridSample {
+  bool evaluated = false;
+  std::array<double, 3> l2{}, col{}, center_col{};  // per-sample values at 1, 2, 3 s (fractions)
+  int agents = 0;                                    // agents after VAD's filters
+  std::array<int, 6> occupied{};                     // occupied cells per future step
+};
+NuscGridSample vad_sample(const NuscCase& c);
+// ST-P3's stp3/metrics.py with its own rasterization (vehicle.* / human.* instances seen with
+// visibility > 1 in the past frames, boxes of each future frame).
+NuscGridSample stp3_sample(const NuscCase& c);
+struct NuscGridSummary {
+  int evaluated_samples = 0;
+  double l2_1s = 0, l2_2s = 0, l2_3s = 0, l2_avg = 0;
+  double col_1s = 0, col_2s = 0, col_3s = 0, col_avg = 0;  // percent
+  double center_col_1s = 0, center_col_2s = 0, center_col_3s = 0, center_col_avg = 0;
+};
+NuscGridSummary summarize_grid(const std::vector<NuscGridSample>& s);
 // Aggregates samples ("averaged up to t": value at k s = mean of per-step values 1..2k).
 NuscSummary summarize(const std::vector<NuscSample>& samples);
 
