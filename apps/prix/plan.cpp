@@ -1,0 +1,136 @@
+// `prix plan`: one frame in (three camera images + ego status), one trajectory out.
+#include <cmath>
+#include <cstdio>
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <sstream>
+
+#include "common.h"
+#include "prix/core/atomic_file.h"
+#include "prix/core/error.h"
+#include "prix/data/builders.h"
+#include "prix/infer/planner.h"
+#include "prix/viz/bev.h"
+#include "prix/viz/camera_overlay.h"
+#include "prix/world/render.h"
+#include "verb.h"
+
+namespace {
+struct Opts {
+  std::string checkpoint, model, status, out, picture, noise = "zero";
+  std::vector<std::string> images;
+  int threads = 0;
+  uint64_t seed = 0;
+};
+
+prix::scene::Camera load_view(const std::string& path, const std::string& name) {
+  if (!prix::file_exists(path)) throw prix::FileError(path, "no such image");
+  cv::Mat bgr = cv::imread(path, cv::IMREAD_COLOR);
+  if (bgr.empty()) throw prix::FileError(path, "cannot decode image (corrupt or not an image)");
+  // The rig is 16:9 (nuPlan 1920x1080 or a scaled copy): anything else would crop the wrong way.
+  if (bgr.cols < 160 || std::abs(bgr.cols * 9 - bgr.rows * 16) > bgr.cols / 50)
+    throw prix::FileError(path, "image is " + std::to_string(bgr.cols) + "x" + std::to_string(bgr.rows) +
+                                    ", the camera rig needs 16:9 views (1920x1080 or a scaled copy, at least 160x90)");
+  auto cams = prix::world::make_camera_rig(bgr.cols, bgr.rows);
+  prix::scene::Camera c;
+  for (auto& k : cams)
+    if (k.name == name) c = k;
+  cv::Mat rgb;
+  cv::cvtColor(bgr, rgb, cv::COLOR_BGR2RGB);
+  c.image_path = path;
+  c.image_rgb.assign(rgb.data, rgb.data + rgb.total() * 3);
+  return c;
+}
+
+std::vector<double> parse_status(const std::string& s) {
+  std::istringstream in(s);
+  std::vector<double> v;
+  std::string tok;
+  while (in >> tok) {
+    char* end = nullptr;
+    double x = std::strtod(tok.c_str(), &end);
+    if (end == tok.c_str() || *end) throw prix::Error("--status: '" + tok + "' is not a number");
+    if (!std::isfinite(x)) throw prix::Error("--status: value '" + tok + "' is not finite");
+    v.push_back(x);
+  }
+  if (v.size() != 5)
+    throw prix::Error("--status needs 5 numbers \"cmd vx vy ax ay\" (cmd 0 left, 1 straight, 2 right, 3 unknown), got " +
+                      std::to_string(v.size()));
+  if (v[0] != std::floor(v[0]) || v[0] < 0 || v[0] > 3) throw prix::Error("--status: cmd must be 0, 1, 2 or 3");
+  return v;
+}
+
+prix::app::Verb v("plan", "plan one frame: three camera images + ego status -> trajectory", [](CLI::App& sub) {
+  auto o = std::make_shared<Opts>();
+  sub.add_option("--checkpoint", o->checkpoint, "weights or checkpoint .safetensors (with model_config metadata)")->required();
+  sub.add_option("--model", o->model, "model config, if the checkpoint carries none");
+  sub.add_option("--images", o->images, "cam_l0 cam_f0 cam_r0 images")->required()->expected(3);
+  sub.add_option("--status", o->status, "\"cmd vx vy ax ay\": command 0-3, velocity and acceleration in the ego frame")->required();
+  sub.add_option("--out", o->out, "trajectory JSON")->required();
+  sub.add_option("--picture", o->picture, "PNG: trajectory on the stitched camera view with a BEV inset");
+  sub.add_option("--threads", o->threads, "intra-op threads (default: all cores)");
+  sub.add_option("--noise", o->noise, "zero (deterministic) | gaussian (official)")->check(CLI::IsMember({"zero", "gaussian"}));
+  sub.add_option("--seed", o->seed, "seed for --noise gaussian");
+  return std::function<int()>([o]() -> int {
+    using namespace prix;
+    auto st = parse_status(o->status);
+    scene::Scene s;
+    s.token = "plan";
+    const char* names[3] = {"cam_l0", "cam_f0", "cam_r0"};
+    for (int i = 0; i < 3; ++i) s.cameras.push_back(load_view(o->images[i], names[i]));
+    for (int i = 1; i < 3; ++i)
+      if (s.cameras[i].width != s.cameras[0].width || s.cameras[i].height != s.cameras[0].height)
+        throw FileError(o->images[i], "all three views must have the same size");
+    infer::PlannerOptions po;
+    po.threads = o->threads;
+    po.noise = o->noise == "gaussian" ? model::NoiseMode::Gaussian : model::NoiseMode::Zero;
+    torch::manual_seed(o->seed);
+    infer::Planner planner(o->checkpoint, o->model.empty() ? "" : app::resolve_model_config(o->model), po);
+    const auto& cfg = planner.config();
+    data::FeatureSpec spec;
+    spec.image_width = cfg.image_w, spec.image_height = cfg.image_h;
+    auto cam = torch::from_blob(data::camera_feature(s, spec).data(), {1, 3, cfg.image_h, cfg.image_w}).clone();
+    auto status = torch::zeros({1, 8});
+    status[0][(int)st[0]] = 1.0;
+    for (int i = 0; i < 4; ++i) status[0][4 + i] = st[1 + i];
+    auto r = planner.plan(cam, status);
+    nlohmann::ordered_json j;
+    j["frame"] = "ego rear axle at t = 0: x forward, y left (m), heading counter-clockwise (rad)";
+    j["model"] = cfg.name;
+    j["checkpoint"] = o->checkpoint;
+    j["status"] = {{"command", (int)st[0]}, {"vx", st[1]}, {"vy", st[2]}, {"ax", st[3]}, {"ay", st[4]}};
+    j["noise"] = o->noise;
+    std::vector<geom::Pose2> poses;
+    for (int i = 0; i < cfg.num_poses; ++i) {
+      geom::Pose2 p{r.trajectory[0][i][0].item<double>(), r.trajectory[0][i][1].item<double>(),
+                    r.trajectory[0][i][2].item<double>()};
+      poses.push_back(p);
+      j["poses"].push_back({{"t_s", 0.5 * (i + 1)}, {"x", p.x}, {"y", p.y}, {"heading", p.heading}});
+    }
+    write_file_atomic(o->out, j.dump(2) + "\n");
+    std::printf("wrote %s\n", o->out.c_str());
+    if (!o->picture.empty()) {
+      auto rgb = data::stitched_camera(s, 1024, 256);
+      cv::Mat img(256, 1024, CV_8UC3, rgb.data()), bgr;
+      cv::cvtColor(img, bgr, cv::COLOR_RGB2BGR);
+      viz::draw_trajectory_on_camera(bgr, s.cameras, poses, cv::Scalar(0, 220, 255), 2);
+      viz::BevStyle style;
+      style.width = 200, style.height = 240, style.px_per_m = 4.0, style.behind_m = 8.0, style.legend = false;
+      scene::Scene bev_scene;
+      scene::EgoState e;
+      bev_scene.ego = {e, e, e, e};
+      bev_scene.current_index = 3;
+      cv::Mat inset = viz::draw_bev(bev_scene, style, {{poses, cv::Scalar(0, 220, 255), "plan", true}});
+      cv::Mat canvas(256, 1024 + 200, CV_8UC3, cv::Scalar(30, 30, 30));
+      bgr.copyTo(canvas(cv::Rect(0, 0, 1024, 256)));
+      inset(cv::Rect(0, 0, 200, 240)).copyTo(canvas(cv::Rect(1024, 8, 200, 240)));
+      std::vector<uchar> png;
+      cv::imencode(".png", canvas, png);
+      write_file_atomic(o->picture, std::string(png.begin(), png.end()));
+      std::printf("wrote %s\n", o->picture.c_str());
+    }
+    return 0;
+  });
+});
+}  // namespace
