@@ -78,11 +78,15 @@ void fit_profiles(const std::vector<TimedPose>& ref, std::vector<double>& vel, s
       }
     }
   }
-  // Jerk penalty: first differences of the accelerations (columns 1..n-1).
+  // "Jerk" penalty lambda * R^T R. batch_lqr_utils builds its banded difference matrix with two
+  // overlapping slice assignments (cols 1: = I, then cols :-1 = -I), so every row keeps only its
+  // -1 except the last, which keeps its +1 too: R[r][r+1] = -1 (r = 0..M-3), R[M-3][M-1] = +1.
+  // The penalty is therefore sum a_j^2 (j < M-3) + (a_{M-2} - a_{M-3})^2, not a true jerk
+  // penalty (QUIRK, reproduced: NAVSIM's golden states follow it).
   const double lam = 1e-4;
-  for (int r = 0; r < M - 2; ++r) {
-    int a = r + 1, b = r + 2;
-    AtA[a * n + a] += lam;
+  for (int r = 0; r < M - 2; ++r) AtA[(r + 1) * n + (r + 1)] += lam;
+  {
+    int a = M - 2, b = M - 1;  // last row: -1 at column M-2, +1 at column M-1
     AtA[b * n + b] += lam;
     AtA[a * n + b] -= lam;
     AtA[b * n + a] -= lam;
