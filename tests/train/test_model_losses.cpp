@@ -104,3 +104,77 @@ TEST(ModelLosses, TinyModelTrainsAndCheckpoints) {
   for (size_t i = 0; i < a.size(); ++i) EXPECT_TRUE(torch::equal(a[i].second, b[i].second)) << a[i].first;
   std::filesystem::remove_all(dir);
 }
+
+#include <fstream>
+
+#include "prix/train/anchors.h"
+#include "prix/train/trainer.h"
+
+namespace {
+class FixedSource : public train::TrainSource {
+ public:
+  FixedSource(const model::ModelConfig& c, int n) : s_(make_sample(c, n)) {}
+  size_t size() const override { return static_cast<size_t>(s_.cam.size(0)); }
+  train::TrainBatch get(const std::vector<size_t>& idx) override {
+    const auto sel = torch::tensor(std::vector<int64_t>(idx.begin(), idx.end()), torch::kLong);
+    train::TrainBatch b;
+    b.camera = s_.cam.index_select(0, sel);
+    b.status = s_.status.index_select(0, sel);
+    b.targets.trajectory = s_.tgt.trajectory.index_select(0, sel);
+    b.targets.agent_states = s_.tgt.agent_states.index_select(0, sel);
+    b.targets.agent_labels = s_.tgt.agent_labels.index_select(0, sel);
+    b.targets.bev_semantic_map = s_.tgt.bev_semantic_map.index_select(0, sel);
+    ++gets;
+    return b;
+  }
+  int gets = 0;
+
+ private:
+  Sample s_;
+};
+}  // namespace
+
+TEST(ModelLosses, FitRunsTheTinyModelFromATrainConfig) {
+  torch::manual_seed(0);
+  const auto cfg = model::load_model_config(std::string(PRIX_SOURCE_DIR) + "/configs/model/prix-tiny.yaml");
+  model::PrixModel net(cfg);
+  const auto dir = std::filesystem::temp_directory_path() / ("prix_fit_" + std::to_string(getpid()));
+  std::filesystem::remove_all(dir);
+  // Anchors: a wrong shape is refused, the right one lands in plan_anchor.
+  const auto bad = (dir / "bad.safetensors").string(), good = (dir / "good.safetensors").string();
+  train::save_anchors(bad, torch::zeros({3, cfg.num_poses, 2}));
+  EXPECT_THROW(train::apply_anchors(net, bad), Error);
+  const auto a = torch::randn({cfg.num_anchors, cfg.num_poses, 2});
+  train::save_anchors(good, a);
+  train::apply_anchors(net, good);
+  EXPECT_TRUE(torch::equal(net->anchors(), a));
+
+  auto tc = train::TrainConfig::from_string("epochs: 2\nbatch_size: 2\nval_every_epochs: 2\nlog_every_steps: 1\n"
+                                            "optimizer: {lr: 1.0e-3}\nschedule: {type: constant}\n");
+  FixedSource src(cfg, 4);
+  auto dist = train::Distributed::init(train::DistEnv{});
+  std::vector<int> validated;
+  train::TrainerSetup ts;
+  ts.out_dir = (dir / "run").string();
+  ts.progress = false;
+  ts.model_config_yaml = cfg.to_yaml();
+  ts.anchors = [&] { return net->anchors(); };
+  ts.validate = [&](int e) {
+    EXPECT_FALSE(net->is_training());
+    validated.push_back(e);
+  };
+  const auto r = train::fit(*net, train::prix_forward(net), src, tc, *dist, ts);
+  EXPECT_EQ(r.steps, 4);
+  EXPECT_EQ(validated, std::vector<int>{1});
+  EXPECT_EQ(src.gets, 4);
+  std::ifstream f(dir / "run" / "metrics.csv");
+  std::string header;
+  std::getline(f, header);
+  EXPECT_EQ(header,
+            "epoch,step,lr,samples_per_s,loss,trajectory,trajectory_cls_0,trajectory_cls_1,trajectory_reg_0,"
+            "trajectory_reg_1,agent_class,agent_box,bev_semantic");
+  const auto last = train::latest_checkpoint((dir / "run").string());
+  ASSERT_FALSE(last.empty());
+  EXPECT_EQ(model::model_config_from_yaml(train::read_checkpoint_info(last).model_config_yaml, "ckpt").name, "prix-tiny");
+  std::filesystem::remove_all(dir);
+}

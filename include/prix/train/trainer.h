@@ -1,0 +1,53 @@
+// `prix train` as a library call (the demo runs it in-process): model + recipe + world dataset
+// -> a run folder with effective configs, metrics.csv, loss curves, validation PDMS,
+// checkpoints (train/loop.h), resumable bit-exactly on CPU.
+#pragma once
+#include <map>
+#include <string>
+#include <vector>
+
+#include "prix/eval/scorer.h"
+
+namespace prix::train {
+
+struct TrainRunOptions {
+  std::string model_config;  // YAML path
+  std::string train_config;  // YAML path
+  std::string data_dir;
+  std::string out_dir;
+  std::string train_split = "train", val_split = "val";
+  bool resume = false;
+  bool has_seed = false;
+  uint64_t seed = 0;         // overrides the recipe's seed when has_seed
+  int threads = 0;           // torch intra-op threads (0 = all cores)
+  int epochs = 0;            // > 0 overrides the recipe
+  bool progress = true;
+};
+
+struct ValidationScore {
+  int epoch = 0;
+  double pdms = 0;  // 0..1
+  std::map<std::string, double> sub;  // NC, DAC, TTC, EP, C means
+  int scenes = 0, invalid = 0;
+};
+
+struct TrainRunResult {
+  std::string final_weights;  // run/checkpoints/final.safetensors
+  int epochs = 0;
+  int64_t steps = 0;
+  double samples_per_s = 0;
+  double wall_s = 0;
+  std::vector<std::pair<std::string, double>> last_epoch_losses;
+  std::vector<ValidationScore> validation;
+};
+
+TrainRunResult run_training(const TrainRunOptions& opt);
+
+// PDMS (NAVSIM v1.1) of token -> trajectory on a dataset split (the synthetic world reader).
+ValidationScore score_split(const std::string& data_dir, const std::vector<std::string>& tokens,
+                            const std::map<std::string, std::vector<geom::Pose2>>& traj, int threads, bool progress);
+
+// Loss curves of a run folder's metrics.csv -> run/loss_curves.png (+ lr.png).
+void plot_run_curves(const std::string& run_dir);
+
+}  // namespace prix::train

@@ -1,0 +1,170 @@
+#include "prix/train/trainer.h"
+
+#include <torch/torch.h>
+
+#include <chrono>
+#include <fstream>
+
+#include "prix/core/atomic_file.h"
+#include "prix/core/error.h"
+#include "prix/core/log.h"
+#include "prix/data/loader.h"
+#include "prix/data/world_dataset.h"
+#include "prix/eval/runner.h"
+#include "prix/infer/batch_predict.h"
+#include "prix/model/prix_model.h"
+#include "prix/model/weights.h"
+#include "prix/torchutil/runtime.h"
+#include "prix/train/anchors.h"
+#include "prix/train/checkpoint.h"
+#include "prix/train/loop.h"
+#include "prix/train/train_config.h"
+#include "prix/viz/curves.h"
+
+namespace prix::train {
+
+ValidationScore score_split(const std::string& dir, const std::vector<std::string>& tokens,
+                            const std::map<std::string, std::vector<geom::Pose2>>& traj, int threads, bool progress) {
+  eval::RunOptions ro;
+  ro.threads = std::max(1, threads);
+  ro.progress = progress;
+  ro.worst_pngs = 0;
+  auto results = eval::score_scenes(
+      tokens.size(), [&](size_t i) { return world::load_scene(dir, tokens[i], false); },
+      [&](const scene::Scene& s, const eval::SceneScorer&) {
+        auto it = traj.find(s.token);
+        if (it == traj.end()) throw Error("no trajectory for scene " + s.token);
+        return it->second;
+      },
+      ro);
+  ValidationScore v;
+  double nc = 0, dac = 0, ttc = 0, ep = 0, c = 0, pdms = 0;
+  for (auto& r : results) {
+    if (!r.valid) {
+      ++v.invalid;
+      continue;
+    }
+    ++v.scenes;
+    nc += r.row.nc, dac += r.row.dac, ttc += r.row.ttc, ep += r.row.ep, c += r.row.c, pdms += r.row.score;
+  }
+  const double n = std::max(1, v.scenes);
+  v.pdms = pdms / n;
+  v.sub = {{"NC", nc / n}, {"DAC", dac / n}, {"TTC", ttc / n}, {"EP", ep / n}, {"C", c / n}};
+  return v;
+}
+
+void plot_run_curves(const std::string& run) {
+  const std::string csv = run + "/metrics.csv";
+  if (!file_exists(csv)) return;
+  auto series = viz::series_from_csv(csv, "step", {}, {"epoch", "lr", "samples_per_s"});
+  viz::PlotStyle st;
+  st.title = "training losses (" + run + ")";
+  st.log_y = true;
+  viz::plot_series(run + "/loss_curves.png", series, st);
+  auto lr = viz::series_from_csv(csv, "step", {"lr"});
+  viz::PlotStyle ls;
+  ls.title = "learning rate";
+  viz::plot_series(run + "/lr.png", lr, ls);
+}
+
+TrainRunResult run_training(const TrainRunOptions& opt) {
+  auto t_start = std::chrono::steady_clock::now();
+  auto mcfg = model::load_model_config(opt.model_config);
+  auto tcfg = TrainConfig::from_file(opt.train_config);
+  if (opt.has_seed) tcfg.seed = opt.seed;
+  if (opt.epochs > 0) tcfg.epochs = opt.epochs;
+  const int threads = set_threads(opt.threads);
+  auto dist = Distributed::from_env();
+  if (dist->is_main())
+    log_info("train " + mcfg.name + " for " + std::to_string(tcfg.epochs) + " epochs, batch " + std::to_string(tcfg.batch_size) +
+             " x " + std::to_string(dist->world_size()) + " process(es), seed " + std::to_string(tcfg.seed) + ", " +
+             std::to_string(threads) + " threads");
+  seed_everything(tcfg.seed);
+  model::PrixModel m(mcfg);
+  torch::Tensor anchors = m->anchors();
+  if (!tcfg.anchors.empty()) {
+    auto a = load_anchors(tcfg.anchors);
+    if (m->anchors().defined()) m->set_anchors(a);
+    anchors = a;
+    if (dist->is_main()) log_info("anchors from " + tcfg.anchors);
+  }
+  if (dist->active()) dist->broadcast_module(*m);
+  const bool with_camera = !m->is_ego_status_mlp();
+  auto spec = infer::feature_spec_for(mcfg);
+  data::SceneDataset train_ds(opt.data_dir, opt.train_split, spec, with_camera, tcfg.data.feature_cache);
+  std::unique_ptr<data::SceneDataset> val_ds;
+  if (tcfg.val_every_epochs > 0) {
+    try {
+      val_ds = std::make_unique<data::SceneDataset>(opt.data_dir, opt.val_split, spec, with_camera, tcfg.data.feature_cache);
+    } catch (const Error& e) {
+      log_warn(std::string("no validation: ") + e.what());
+    }
+  }
+  make_dirs(opt.out_dir);
+  if (dist->is_main()) {
+    write_file_atomic(opt.out_dir + "/train_config.yaml", tcfg.to_yaml());
+    write_file_atomic(opt.out_dir + "/model_config.yaml", mcfg.to_yaml());
+  }
+  TrainOptimizer optim(*m, tcfg.optim, tcfg.schedule, tcfg.epochs);
+  data::PrefetchLoader loader(train_ds, std::max(1, tcfg.data.num_workers));
+  LoopOptions lo;
+  lo.run_dir = opt.out_dir;
+  lo.dataset_size = train_ds.size();
+  lo.epochs = tcfg.epochs;
+  lo.batch_size = tcfg.batch_size;
+  lo.seed = tcfg.seed;
+  lo.checkpoint_every_epochs = tcfg.checkpoint_every_epochs;
+  lo.log_every_steps = tcfg.log_every_steps;
+  lo.max_steps_per_epoch = tcfg.max_steps_per_epoch;
+  lo.resume = opt.resume;
+  lo.progress = opt.progress && dist->is_main();
+  lo.config_yaml = tcfg.to_yaml();
+  lo.model_config_yaml = mcfg.to_yaml();
+  TrainRunResult res;
+  LoopHooks hooks;
+  hooks.prefetch = [&](const std::vector<size_t>& idx) { loader.prefetch(idx); };
+  hooks.compute = [&](const std::vector<size_t>& idx) {
+    auto b = loader.get(idx);
+    m->train();
+    auto out = m->forward(b.camera, b.status);
+    return compute_losses(out, b.targets, anchors, tcfg.loss);
+  };
+  hooks.end_of_epoch = [&](int epoch) {
+    if (!val_ds || !dist->is_main()) return;
+    if ((epoch + 1) % tcfg.val_every_epochs != 0 && epoch + 1 != tcfg.epochs) return;
+    infer::PredictOptions po;
+    po.progress = false;
+    po.workers = std::max(1, tcfg.data.num_workers);
+    auto traj = infer::predict_dataset(m, *val_ds, po);
+    auto v = score_split(opt.data_dir, val_ds->tokens(), traj, threads, false);
+    v.epoch = epoch + 1;
+    res.validation.push_back(v);
+    log_info("epoch " + std::to_string(epoch + 1) + ": validation PDMS " + std::to_string(100 * v.pdms) + " on " +
+             std::to_string(v.scenes) + " scenes");
+    std::string csv = "epoch,PDMS,NC,DAC,TTC,EP,C,scenes\n";
+    for (auto& x : res.validation)
+      csv += std::to_string(x.epoch) + "," + std::to_string(x.pdms) + "," + std::to_string(x.sub["NC"]) + "," +
+             std::to_string(x.sub["DAC"]) + "," + std::to_string(x.sub["TTC"]) + "," + std::to_string(x.sub["EP"]) + "," +
+             std::to_string(x.sub["C"]) + "," + std::to_string(x.scenes) + "\n";
+    write_file_atomic(opt.out_dir + "/validation.csv", csv);
+  };
+  auto lr = train_loop(*m, optim, *dist, lo, hooks);
+  res.epochs = lr.epochs_done;
+  res.steps = lr.steps;
+  res.samples_per_s = lr.samples_per_s;
+  res.last_epoch_losses = lr.last_epoch_means;
+  if (dist->is_main()) {
+    res.final_weights = opt.out_dir + "/checkpoints/final.safetensors";
+    model::save_weights(res.final_weights, *m, mcfg,
+                        {{"seed", std::to_string(tcfg.seed)}, {"epochs", std::to_string(res.epochs)},
+                         {"git_revision", git_revision()}, {"train_config", tcfg.to_yaml()}});
+    plot_run_curves(opt.out_dir);
+    if (train_ds.cache_builds() + train_ds.cache_hits() > 0 && !tcfg.data.feature_cache.empty())
+      log_info("feature cache " + tcfg.data.feature_cache + "/" + train_ds.fingerprint() + ": " +
+               std::to_string(train_ds.cache_hits()) + " hits, " + std::to_string(train_ds.cache_builds()) + " built");
+  }
+  res.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
+  return res;
+}
+
+}  // namespace prix::train
