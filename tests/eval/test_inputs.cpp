@@ -1,0 +1,122 @@
+// Bad input: trajectories files with missing tokens, NaN poses, wrong shapes give clear errors
+// naming the scene; nothing is silently scored.
+#include <gtest/gtest.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+
+#include "prix/core/error.h"
+#include "prix/core/safetensors.h"
+#include "prix/eval/cases.h"
+#include "prix/eval/runner.h"
+
+namespace fs = std::filesystem;
+using namespace prix;
+using namespace prix::eval;
+
+namespace {
+std::string tmpfile(const std::string& name, const std::string& text) {
+  fs::path p = fs::temp_directory_path() / ("prix_eval_test_" + std::to_string(::getpid()) + "_" + name);
+  std::ofstream(p) << text;
+  return p.string();
+}
+std::string what_of(const std::function<void()>& f) {
+  try {
+    f();
+  } catch (const std::exception& e) {
+    return e.what();
+  }
+  return "";
+}
+}  // namespace
+
+TEST(TrajectoryFile, JsonWrongShapeNamesScene) {
+  auto p = tmpfile("shape.json", R"({"scene_a": [[1, 2], [3, 4]]})");
+  auto w = what_of([&] { read_trajectories_file(p); });
+  EXPECT_NE(w.find("scene_a"), std::string::npos) << w;
+  EXPECT_NE(w.find("[N, 3]"), std::string::npos) << w;
+}
+
+TEST(TrajectoryFile, JsonNaNNamesSceneAndPose) {
+  auto p = tmpfile("nan.json", R"({"scene_b": [[1, 0, 0], [2, null, 0]]})");
+  auto w = what_of([&] { read_trajectories_file(p); });
+  EXPECT_NE(w.find("scene_b"), std::string::npos) << w;
+  EXPECT_NE(w.find("pose 1"), std::string::npos) << w;
+}
+
+TEST(TrajectoryFile, SafetensorsRoundTripAndBadShape) {
+  SafeTensors st;
+  StTensor t;
+  t.dtype = DType::F32;
+  t.shape = {8, 3};
+  std::vector<float> v(24);
+  for (int i = 0; i < 8; ++i) v[i * 3] = 1.0f * (i + 1);
+  t.bytes.assign(reinterpret_cast<const char*>(v.data()), 24 * 4);
+  st.add("tok1", t);
+  fs::path p = fs::temp_directory_path() / ("prix_eval_test_" + std::to_string(::getpid()) + ".safetensors");
+  write_safetensors(p.string(), st);
+  auto m = read_trajectories_file(p.string());
+  ASSERT_EQ(m.at("tok1").size(), 8u);
+  EXPECT_EQ(m.at("tok1")[7].x, 8.0);
+  StTensor bad = t;
+  bad.shape = {12, 2};
+  SafeTensors st2;
+  st2.add("tok2", bad);
+  write_safetensors(p.string(), st2);
+  auto w = what_of([&] { read_trajectories_file(p.string()); });
+  EXPECT_NE(w.find("tok2"), std::string::npos) << w;
+  v[4] = std::nanf("");
+  t.bytes.assign(reinterpret_cast<const char*>(v.data()), 24 * 4);
+  SafeTensors st3;
+  st3.add("tok3", t);
+  write_safetensors(p.string(), st3);
+  w = what_of([&] { read_trajectories_file(p.string()); });
+  EXPECT_NE(w.find("tok3"), std::string::npos) << w;
+  EXPECT_NE(w.find("not finite"), std::string::npos) << w;
+}
+
+TEST(TrajectoryFile, MissingTokenMarksSceneInvalidWithReason) {
+  auto cases = read_navsim_cases(std::string(PRIX_SHARED_DIR) + "/golden/navsim-v1.1/01_straight_good.json");
+  std::map<std::string, std::vector<geom::Pose2>> trajs;  // empty: no trajectory for the scene
+  AgentFn agent = [&](const scene::Scene& s, const SceneScorer&) -> std::vector<geom::Pose2> {
+    auto it = trajs.find(s.token);
+    if (it == trajs.end()) throw Error("trajectories.json: no trajectory for scene " + s.token);
+    return it->second;
+  };
+  RunOptions opt;
+  opt.progress = false;
+  auto res = score_scenes(1, [&](size_t) { return cases[0].scene; }, agent, opt);
+  ASSERT_EQ(res.size(), 1u);
+  EXPECT_FALSE(res[0].valid);
+  EXPECT_NE(res[0].error.find("straight_good"), std::string::npos) << res[0].error;
+}
+
+TEST(TrajectoryFile, NaNPoseInCaseIsInvalidNotZero) {
+  auto cases = read_navsim_cases(std::string(PRIX_SHARED_DIR) + "/golden/navsim-v1.1/01_straight_good.json");
+  auto sc = cases[0].scene;
+  sc.trajectory[3].y = std::nan("");
+  RunOptions opt;
+  opt.progress = false;
+  auto res = score_scenes(1, [&](size_t) { return sc; },
+                          [](const scene::Scene& s, const SceneScorer&) { return s.trajectory; }, opt);
+  EXPECT_FALSE(res[0].valid);
+  EXPECT_NE(res[0].error.find("straight_good"), std::string::npos) << res[0].error;
+  EXPECT_NE(res[0].error.find("not finite"), std::string::npos) << res[0].error;
+}
+
+TEST(Cli, EvalCasesWritesReport) {
+  if (!fs::exists(PRIX_BINARY)) GTEST_SKIP() << "prix binary not built";
+  fs::path out = fs::temp_directory_path() / ("prix_eval_cli_" + std::to_string(::getpid()));
+  std::string cmd = std::string(PRIX_BINARY) + " eval --cases " + PRIX_SHARED_DIR + "/golden/navsim-v1.1 --out " +
+                    out.string() + " --threads 2 --no-progress > /dev/null";
+  ASSERT_EQ(std::system(cmd.c_str()), 0);
+  EXPECT_TRUE(fs::exists(out / "summary.json"));
+  EXPECT_TRUE(fs::exists(out / "scenes.csv"));
+  EXPECT_TRUE(fs::exists(out / "summary.md"));
+  EXPECT_TRUE(fs::exists(out / "worst_1.png"));
+  std::string bad = std::string(PRIX_BINARY) + " eval --cases " + PRIX_SHARED_DIR + "/golden/navsim-v1.1 --out " +
+                    out.string() + " --agent /nonexistent.json 2> /dev/null";
+  EXPECT_NE(std::system(bad.c_str()), 0);
+  fs::remove_all(out);
+}
