@@ -154,8 +154,9 @@ std::vector<StepRecord> simulate(std::vector<Actor>& actors, const Net& net, con
       double ac = idm(a, v0, gap, vl);
       if (a.kind == Actor::Ego) {
         ac = std::clamp(ac, -4.0, 1.6);
-        ac = std::clamp(ac, a.a - 0.45, a.a + 0.25);  // jerk limits (4.5 / 2.5 m/s^3)
+        ac = std::clamp(ac, a.a - 0.35, a.a + 0.25);  // jerk limits (3.5 / 2.5 m/s^3)
         ac = std::clamp(ac, -4.0, 1.6);
+        ac = std::max(ac, -(0.5 + 1.0 * a.v));  // soft stop: no jerk spike at standstill
       } else {
         if (t >= a.brake_t && a.v > a.brake_v) ac = std::min(ac, -a.brake_decel);
         ac = std::clamp(ac, -6.0, 2.5);

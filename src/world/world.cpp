@@ -314,8 +314,8 @@ void scn_road(Setup& su, Rng& r, const std::string& kind) {
       lead.v0 = lead.brake_v;
     }
   } else if (kind == "stopped_lead") {
-    const double D = r.u(25, 70);
-    v_e = std::min(rs.limit * r.u(0.5, 0.95), std::sqrt(2 * 2.0 * std::max(D - 12, 2.0)));
+    const double D = r.u(14, 45);
+    v_e = std::min(rs.limit * r.u(0.5, 0.95), std::sqrt(2 * 1.8 * std::max(D - 9, 2.0)));
     su.actors.push_back(make_ego(epath, s_e, v_e, rs.limit));
     double s = s_e + 4.049 + D;
     for (int n = r.i(1, 3); n > 0; --n) {
@@ -334,13 +334,13 @@ void scn_road(Setup& su, Rng& r, const std::string& kind) {
       }
     }
   } else if (kind == "obstacle") {
-    const double D = r.u(45, 80);
+    const double D = r.u(45, 70);
     v_e = std::min(rs.limit * r.u(0.5, 0.9), 12.0);
     const double s_obs = s_e + 4.049 + D;
     if (lc_obstacle) {
       const int k2 = ego_lane > 0 ? ego_lane - 1 : ego_lane + 1;
       Path other = make_path(su.net, {rd.fwd[k2]});
-      const double len = std::max(30.0, 3.0 * v_e);
+      const double len = std::max(25.0, 2.5 * v_e);
       const double s_lc = s_obs - 14 - len - 4.049;
       epath = blend_paths(lane, other, s_lc, len);
       avoid_lane = k2, avoid_from = s_e - 40, avoid_to = s_obs + 60;
@@ -433,10 +433,10 @@ void scn_junction(Setup& su, Rng& r, const std::string& kind) {
     mode = m < 0.55 ? Approach : (m < 0.8 ? Waiting : JustGreen);
   }
   if (mode == Approach) {
-    d_line = kind == "red_light" ? r.u(20, 60) : r.u(8, 40);
+    d_line = kind == "red_light" ? r.u(10, 40) : r.u(2, 22);
     v_e = std::min(r.u(5, 11), std::sqrt(2 * 2.2 * std::max(d_line - 4, 1.0)));
   } else {
-    d_line = r.u(1.5, 3.0);
+    d_line = r.u(1.0, 1.4);  // where IDM holds the ego before the line
     v_e = 0;
   }
   const double jx = 0;  // placeholder for readability
@@ -468,6 +468,10 @@ void scn_junction(Setup& su, Rng& r, const std::string& kind) {
     for (int n = r.i(1, 2); n > 0; --n) {
       Actor& c = add_car(su, r, ep, s, 0, jo.speed_mps);
       c.s = s - c.length / 2;
+      if (c.s - c.length / 2 < s_e + 4.049 + 12.0) {  // keep room for the ego to stop behind
+        su.actors.pop_back();
+        break;
+      }
       s = c.s - c.length / 2 - r.u(2.0, 3.5);
     }
   }
@@ -560,6 +564,11 @@ ExpertCheck check_run(const Setup& su, const std::vector<StepRecord>& rec, const
         c.why = "ego collides with " + a.token + " at step " + std::to_string(k);
         return c;
       }
+    }
+    if (k >= 5 && std::abs(r.ego_a - rec[k - 5].ego_a) > 2.0) {  // 4 m/s^3 over 0.5 s
+      c.ok = false;
+      c.why = "jerk limit at step " + std::to_string(k);
+      return c;
     }
     if (r.ego_a < -4.0 || r.ego_a > 2.0 || std::abs(r.ego_v * r.ego_v * r.ego_kappa) > 4.0 ||
         std::abs(r.ego_v * r.ego_kappa) > 0.9) {

@@ -1,0 +1,194 @@
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <map>
+
+#include "prix/core/error.h"
+#include "prix/geom/polygon.h"
+#include "prix/geom/se2.h"
+#include "prix/scene/scene_json.h"
+#include "prix/world/render.h"
+#include "prix/world/world.h"
+
+using namespace prix;
+using namespace prix::world;
+
+namespace {
+geom::Geometry drivable(const scene::Scene& s) {
+  std::vector<geom::Ring> r;
+  for (auto& x : s.map.roadblocks) r.push_back(x.polygon);
+  for (auto& x : s.map.roadblock_connectors) r.push_back(x.polygon);
+  for (auto& x : s.map.intersections) r.push_back(x.polygon);
+  for (auto& x : s.map.carparks) r.push_back(x.polygon);
+  return geom::union_all(r);
+}
+}  // namespace
+
+// The expert over 500 generated scenes, checked from the Scene alone (2 Hz logged states) with
+// independent geometry: every ego corner on the drivable area, no overlap with any agent box at
+// any frame, NAVSIM comfort limits, and kinematic consistency of poses and speeds.
+TEST(Expert, StaysOnRoadNeverCollidesComfortable500) {
+  WorldConfig cfg;
+  GenerateOptions opt;
+  opt.render = false;
+  std::map<std::string, int> kinds;
+  for (int i = 0; i < 500; ++i) {
+    const uint64_t seed = 90000 + i;
+    scene::Scene s = generate_scene(cfg, seed, opt);
+    kinds[s.scenario]++;
+    ASSERT_EQ(s.ego.size(), 14u);
+    ASSERT_EQ(s.agent_frames.size(), 14u);
+    geom::Prepared area(drivable(s));
+    for (size_t k = 0; k < s.ego.size(); ++k) {
+      const auto& e = s.ego[k];
+      geom::OrientedBox eb = geom::ego_box(e.rear_axle);
+      for (auto& c : geom::box_corners(eb)) ASSERT_TRUE(area.covers_point(c)) << "seed " << seed << " " << s.scenario << " frame " << k;
+      geom::Geometry ep = geom::make_polygon(geom::box_ring(eb));
+      for (auto& a : s.agent_frames[k].agents) {
+        if (geom::dist({a.box.center.x, a.box.center.y}, {eb.center.x, eb.center.y}) > 15) continue;
+        ASSERT_FALSE(geom::intersects(ep, geom::make_polygon(geom::box_ring(a.box))))
+            << "seed " << seed << " " << s.scenario << " frame " << k << " agent " << a.token;
+      }
+      ASSERT_GE(e.ax, -4.05) << seed;
+      ASSERT_LE(e.ax, 2.40) << seed;
+      ASSERT_LE(std::abs(e.ay), 4.89) << seed;
+      ASSERT_GE(e.vx, 0.0);
+      if (k > 0) {
+        const auto& p = s.ego[k - 1];
+        const double yaw_rate = geom::wrap_angle(e.rear_axle.heading - p.rear_axle.heading) / 0.5;
+        ASSERT_LE(std::abs(yaw_rate), 0.95) << seed;
+        ASSERT_LE(std::abs(e.ax - p.ax) / 0.5, 4.13) << seed;
+        // Distance travelled matches the mean speed (trapezoid) within 0.25 m.
+        const double d = geom::dist({e.rear_axle.x, e.rear_axle.y}, {p.rear_axle.x, p.rear_axle.y});
+        ASSERT_NEAR(d, 0.25 * (e.vx + p.vx), 0.25 + 0.05 * d) << seed << " frame " << k;
+        ASSERT_EQ(e.time_us - p.time_us, 500000);
+      }
+    }
+  }
+  for (auto& k : scenario_kinds()) EXPECT_GT(kinds[k], 10) << k;
+}
+
+// The catalogue makes the road ahead matter: per kind, the logged future shows the behaviour
+// that only the cameras can reveal.
+TEST(Scenarios, KindsShowTheirBehaviour) {
+  WorldConfig cfg;
+  GenerateOptions opt;
+  opt.render = false;
+  auto frac = [&](const std::string& kind, auto pred) {
+    opt.scenario = kind;
+    int n = 0, ok = 0;
+    for (int i = 0; i < 40; ++i, ++n) ok += pred(generate_scene(cfg, 5000 + i, opt)) ? 1 : 0;
+    return (double)ok / n;
+  };
+  EXPECT_GT(frac("turn_left", [](const scene::Scene& s) { return s.future_trajectory(8).back().heading > 0.4; }), 0.7);
+  EXPECT_GT(frac("turn_right", [](const scene::Scene& s) { return s.future_trajectory(8).back().heading < -0.4; }), 0.7);
+  EXPECT_GT(frac("stopped_lead", [](const scene::Scene& s) { return s.ego.back().vx < 0.5 * s.current().vx + 0.3; }), 0.7);
+  EXPECT_GT(frac("red_light", [](const scene::Scene& s) {
+              // Either it stops at the line (red) or it sets off from standstill (just green).
+              return s.ego.back().vx < 0.5 * s.current().vx + 0.3 || (s.current().vx < 0.5 && s.ego.back().vx > 1.0);
+            }),
+            0.8);
+  EXPECT_GT(frac("obstacle", [](const scene::Scene& s) {
+              double m = 0;
+              for (auto& p : s.future_trajectory(8)) m = std::max(m, std::abs(p.y));
+              return m > 1.5 || s.ego.back().vx < 0.5 * s.current().vx;
+            }),
+            0.8);
+  EXPECT_GT(frac("pedestrian_crossing", [](const scene::Scene& s) {
+              double vmin = 1e9;
+              for (size_t k = 4; k < s.ego.size(); ++k) vmin = std::min(vmin, s.ego[k].vx);
+              return vmin < 0.7 * s.current().vx;
+            }),
+            0.6);
+  // Curves: the lateral offset at 4 s is large in a good share of lane-follow scenes.
+  EXPECT_GT(frac("lane_follow", [](const scene::Scene& s) { return std::abs(s.future_trajectory(8).back().y) > 1.0; }), 0.25);
+}
+
+TEST(World, DeterministicAndSeedSensitive) {
+  WorldConfig cfg;
+  scene::Scene a = generate_scene(cfg, 4242), b = generate_scene(cfg, 4242), c = generate_scene(cfg, 4243);
+  EXPECT_EQ(scene::scene_to_json(a), scene::scene_to_json(b));
+  ASSERT_EQ(a.cameras.size(), 3u);
+  for (int i = 0; i < 3; ++i) EXPECT_TRUE(a.cameras[i].image_rgb == b.cameras[i].image_rgb);
+  EXPECT_NE(scene::scene_to_json(a), scene::scene_to_json(c));
+}
+
+TEST(World, DrivingCommandNavsimRule) {
+  geom::Polyline straight{{0, 0}, {100, 0}};
+  EXPECT_EQ(driving_command(straight, {10, 0.5, 0}), scene::DrivingCommand::Straight);
+  // 90 deg left turn of radius 10 starting 5 m ahead: 20 m further is far to the left.
+  geom::Polyline left{{0, 0}, {5, 0}};
+  for (int i = 1; i <= 20; ++i) left.push_back({5 + 10 * std::sin(i * M_PI / 40), 10 - 10 * std::cos(i * M_PI / 40)});
+  left.push_back({15, 40});
+  EXPECT_EQ(driving_command(left, {0, 0, 0}), scene::DrivingCommand::Left);
+  geom::Polyline right = left;
+  for (auto& p : right) p.y = -p.y;
+  EXPECT_EQ(driving_command(right, {0, 0, 0}), scene::DrivingCommand::Right);
+  EXPECT_EQ(driving_command({}, {0, 0, 0}), scene::DrivingCommand::Unknown);
+  // Slight offset of 1.9 m at 20 m stays straight.
+  EXPECT_EQ(driving_command({{0, 0}, {20, 1.9}}, {0, 0, 0}), scene::DrivingCommand::Straight);
+}
+
+TEST(Render, RigProjectsHandPoints) {
+  auto rig = make_camera_rig(480, 270);
+  ASSERT_EQ(rig.size(), 3u);
+  EXPECT_EQ(rig[0].name, "cam_l0");
+  EXPECT_EQ(rig[1].name, "cam_f0");
+  EXPECT_NEAR(rig[1].fx, 1545.0 / 4, 1e-12);
+  // A point straight ahead of f0 along its optical axis projects to the principal point.
+  const auto& f = rig[1];
+  const double* R = f.rotation;
+  const double d = 20;
+  double P[3] = {f.translation[0] + d * R[2], f.translation[1] + d * R[5], f.translation[2] + d * R[8]};
+  double q[3];
+  for (int i = 0; i < 3; ++i) q[i] = R[0 + i] * (P[0] - f.translation[0]) + R[3 + i] * (P[1] - f.translation[1]) + R[6 + i] * (P[2] - f.translation[2]);
+  EXPECT_NEAR(f.fx * q[0] / q[2] + f.cx, 240.0, 1e-9);
+  EXPECT_NEAR(f.fy * q[1] / q[2] + f.cy, 135.0, 1e-9);
+  // l0's optical axis points 55 deg to the left.
+  EXPECT_NEAR(std::atan2(rig[0].rotation[5], rig[0].rotation[2]), 55 * M_PI / 180, 1e-9);
+  // x axis of the camera = right: for f0 that is -y of the ego.
+  EXPECT_NEAR(f.rotation[3], -1.0, 1e-12);
+}
+
+TEST(Render, WeatherChangesTheImage) {
+  WorldConfig cfg;
+  GenerateOptions o;
+  o.scenario = "lane_follow";
+  auto mean = [](const scene::Camera& c) {
+    double s = 0;
+    for (auto v : c.image_rgb) s += v;
+    return s / c.image_rgb.size();
+  };
+  o.weather = "clear";
+  scene::Scene clear = generate_scene(cfg, 77, o);
+  o.weather = "night";
+  scene::Scene night = generate_scene(cfg, 77, o);
+  ASSERT_EQ(clear.cameras[1].image_rgb.size(), 480u * 270u * 3u);
+  EXPECT_GT(mean(clear.cameras[1]), 2.0 * mean(night.cameras[1]));
+  // Clear sky: the top row of f0 is blue-ish.
+  const auto& im = clear.cameras[1].image_rgb;
+  EXPECT_GT(im[2], im[0]);
+}
+
+TEST(Config, DefaultFileLoadsAndUnknownKeysFail) {
+  WorldConfig c = load_world_config(std::string(PRIX_SOURCE_DIR) + "/configs/world/default.yaml");
+  EXPECT_EQ(c.camera_width, 480);
+  EXPECT_EQ(c.scenario_weights.size(), scenario_kinds().size());
+  auto from = [](const std::string& y) {
+    ConfigReader r = ConfigReader::from_string(y, "t.yaml");
+    return world_config_from(r);
+  };
+  EXPECT_THROW(from("scenarios:\n  flying_car: 1\n"), ConfigError);
+  EXPECT_THROW(from("bogus: 3\n"), ConfigError);
+  EXPECT_THROW(from("camera:\n  width: 500\n  height: 270\n"), ConfigError);
+  try {
+    from("weather:\n  hail: 1\n");
+    FAIL();
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("hail"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(load_world_config("/nonexistent/w.yaml"), Error);
+  GenerateOptions o;
+  o.scenario = "nope";
+  EXPECT_THROW(generate_scene(c, 1, o), Error);
+}
