@@ -46,7 +46,7 @@ prix::app::Verb v("anchors", "make trajectory anchors (k-means of training traje
                          {"trajectories", std::to_string(traj.size(0))},
                          {"inertia", std::to_string(info.inertia)},
                          {"git_revision", train::git_revision()}});
-    std::printf("wrote %s: plan_anchor [%d, %lld, 2] from %lld trajectories, mean squared error %.4f m^2 per point\n",
+    std::printf("wrote %s: plan_anchor [%d, %lld, 2] from %lld trajectories, mean squared error %.4f m^2 per waypoint\n",
                 o->out.c_str(), o->k, (long long)a.size(1), (long long)traj.size(0),
                 info.inertia / static_cast<double>(traj.size(0) * a.size(1)));
     return 0;
