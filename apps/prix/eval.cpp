@@ -17,7 +17,7 @@ using namespace prix::eval;
 
 struct Opts {
   std::string cases, data, split = "test", agent, metric, out;
-  int threads = 1, worst = 5;
+  int threads = 1, worst = 5, bench = 0;
   bool no_progress = false;
 };
 
@@ -54,6 +54,8 @@ prix::app::Verb v("eval", "score agents with PDMS / EPDMS / nuScenes", [](CLI::A
   sub.add_option("--threads", o->threads, "scenes scored in parallel")->capture_default_str()->check(CLI::Range(1, 1024));
   sub.add_option("--worst", o->worst, "PNG pictures of the N worst scenes")->capture_default_str()->check(CLI::Range(0, 1000));
   sub.add_flag("--no-progress", o->no_progress, "no progress bar");
+  sub.add_option("--bench", o->bench, "also score N perturbed copies of every trajectory and report trajectories/s/core")
+      ->check(CLI::Range(0, 10000000));
   return std::function<int()>([o]() -> int {
     if (o->cases.empty() == o->data.empty()) throw Error("give exactly one of --cases DIR or --data DIR");
     if (!o->metric.empty() && o->metric != "pdms" && o->metric != "epdms" && o->metric != "nuscenes")
@@ -62,6 +64,7 @@ prix::app::Verb v("eval", "score agents with PDMS / EPDMS / nuScenes", [](CLI::A
     opt.threads = o->threads;
     opt.progress = !o->no_progress;
     opt.worst_pngs = o->worst;
+    opt.bench_repeats = o->bench;
     opt.version = o->metric == "epdms" ? ScorerVersion::V2_2 : ScorerVersion::V1_1;
     auto t0 = std::chrono::steady_clock::now();
     if (!o->cases.empty()) {

@@ -134,9 +134,32 @@ std::vector<SceneResult> score_scenes(size_t count, const std::function<scene::S
         scene::Scene s = load(i);
         r.token = s.token;
         r.name = s.scenario.empty() ? s.token : s.scenario;
+        auto tb = std::chrono::steady_clock::now();
         auto scorer = std::make_shared<SceneScorer>(s, opt.version);
         auto traj = agent(s, *scorer);
-        ScoredTrajectory st = scorer->score(traj, s.trajectory_interval_s > 0 ? s.trajectory_interval_s : 0.5);
+        const double interval = s.trajectory_interval_s > 0 ? s.trajectory_interval_s : 0.5;
+        auto ts = std::chrono::steady_clock::now();
+        ScoredTrajectory st = scorer->score(traj, interval);
+        auto te = std::chrono::steady_clock::now();
+        r.build_seconds = std::chrono::duration<double>(ts - tb).count();
+        r.score_seconds = std::chrono::duration<double>(te - ts).count();
+        if (opt.bench_repeats > 0) {
+          // Perturbed copies (lateral and longitudinal offsets growing with time) so that every
+          // scored trajectory is different; checksum keeps the work from being optimised away.
+          double checksum = 0;
+          auto b0 = std::chrono::steady_clock::now();
+          for (int k = 0; k < opt.bench_repeats; ++k) {
+            auto p = traj;
+            double f = (k % 21 - 10) * 0.02;
+            for (size_t j = 0; j < p.size(); ++j) {
+              p[j].x *= 1.0 + 0.3 * f;
+              p[j].y += f * (j + 1) * 0.25;
+            }
+            checksum += scorer->score(p, interval).row.score;
+          }
+          r.bench_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - b0).count();
+          r.bench_count = opt.bench_repeats + (checksum < -1 ? 1 : 0);
+        }
         r.row = st.row;
         r.pdm_row = st.pdm_row;
         r.simulated = std::move(st.simulated);
@@ -262,6 +285,19 @@ void write_navsim_report(const std::string& dir, const std::vector<SceneResult>&
   s["timing"]["scene_cpu_s"] = secs;
   s["timing"]["threads"] = opt.threads;
   s["timing"]["scenes_per_s"] = wall_s > 0 ? results.size() / wall_s : 0.0;
+  {
+    double build = 0, score = 0, bench = 0;
+    int nb = 0;
+    for (auto& r : results) build += r.build_seconds, score += r.score_seconds, bench += r.bench_seconds, nb += r.bench_count;
+    s["timing"]["scene_setup_cpu_s"] = build;  // metric cache + PDM-Closed per scene
+    s["timing"]["trajectory_scoring_cpu_s"] = score;
+    if (valid > 0 && score > 0) s["timing"]["trajectories_per_s_per_core"] = valid / score;
+    if (nb > 0) {
+      s["timing"]["bench_trajectories"] = nb;
+      s["timing"]["bench_cpu_s"] = bench;
+      s["timing"]["bench_trajectories_per_s_per_core"] = nb / bench;
+    }
+  }
   for (auto& [k, v] : extra) s[k] = v;
   write_file_atomic(dir + "/summary.json", s.dump(1) + "\n");
 

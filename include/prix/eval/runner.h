@@ -31,6 +31,10 @@ struct SceneResult {
   MetricRow row, pdm_row;
   States simulated;
   double seconds = 0;
+  double build_seconds = 0;   // metric cache + PDM-Closed (+ human row) for the scene
+  double score_seconds = 0;   // scoring the agent trajectory (simulation + metrics)
+  int bench_count = 0;        // extra trajectories scored for --bench
+  double bench_seconds = 0;
   std::shared_ptr<const SceneScorer> scorer;  // kept only for the worst scenes' pictures
 };
 
@@ -42,6 +46,7 @@ struct RunOptions {
   int threads = 1;
   bool progress = true;
   int worst_pngs = 5;
+  int bench_repeats = 0;  // score this many perturbed copies of each trajectory and time them
 };
 
 // Scores scenes in parallel (one SceneScorer per scene). Scenes are given by a loader so that
