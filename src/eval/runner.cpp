@@ -498,21 +498,30 @@ void draw_scene_png(const std::string& path, const SceneScorer& sc, const SceneR
 }
 
 namespace {
-std::mutex g_src_mu;
-SceneListFn g_list;
-SceneLoadFn g_load;
+// Function-local statics: sources register from static initialisers in other translation units.
+struct SceneSource {
+  std::mutex mu;
+  SceneListFn list;
+  SceneLoadFn load;
+};
+SceneSource& scene_source() {
+  static SceneSource s;
+  return s;
+}
 }  // namespace
 
 void set_scene_source(SceneListFn list, SceneLoadFn load) {
-  std::lock_guard<std::mutex> l(g_src_mu);
-  g_list = std::move(list);
-  g_load = std::move(load);
+  auto& src = scene_source();
+  std::lock_guard<std::mutex> l(src.mu);
+  src.list = std::move(list);
+  src.load = std::move(load);
 }
 
 std::vector<std::string> list_scenes(const std::string& dir, const std::string& split) {
   {
-    std::lock_guard<std::mutex> l(g_src_mu);
-    if (g_list) return g_list(dir, split);
+    auto& src = scene_source();
+    std::lock_guard<std::mutex> l(src.mu);
+    if (src.list) return src.list(dir, split);
   }
   std::vector<std::string> out;
   fs::path p = fs::path(dir) / split;
@@ -527,8 +536,13 @@ std::vector<std::string> list_scenes(const std::string& dir, const std::string& 
 
 scene::Scene load_scene(const std::string& id) {
   {
-    std::lock_guard<std::mutex> l(g_src_mu);
-    if (g_load) return g_load(id);
+    SceneLoadFn fn;
+    {
+      auto& src = scene_source();
+      std::lock_guard<std::mutex> l(src.mu);
+      fn = src.load;
+    }
+    if (fn) return fn(id);
   }
   return scene::scene_from_json(read_file(id), id);
 }
