@@ -73,7 +73,7 @@ prix_area(data DEPS prix_world prix_torchutil opencv_core opencv_imgproc opencv_
 prix_area(model DEPS prix_torchutil)
 prix_area(eval DEPS prix_scene opencv_core opencv_imgproc opencv_imgcodecs)
 prix_area(viz DEPS prix_scene opencv_core opencv_imgproc opencv_imgcodecs)
-prix_area(train DEPS prix_model prix_data prix_eval)
+prix_area(train DEPS prix_model prix_data prix_eval prix_infer)
 prix_area(infer DEPS prix_model prix_data prix_viz)
 # prix_torchutil owns the one torch PCH; every torch-heavy target reuses it.
 target_precompile_headers(prix_torchutil PRIVATE ${PRIX_TORCH_PCH})

@@ -31,6 +31,8 @@ ModelConfig model_config_from_yaml(const std::string& yaml, const std::string& s
   ModelConfig c;
   ConfigReader r = ConfigReader::from_string(yaml, source);
   r.get("name", c.name);
+  r.get_choice("architecture", c.architecture, {"prix", "ego_status_mlp"});
+  r.get("ego_mlp_hidden", c.ego_mlp_hidden, 8, 16384);
   r.get_choice("backbone", c.backbone, {"resnet18", "resnet34", "resnet50"});
   r.get("backbone_base_width", c.backbone_base_width, 8, 256);
   r.get_choice("cart_mode", c.cart_mode, {"shared", "separate", "none"});
@@ -74,7 +76,7 @@ ModelConfig load_model_config(const std::string& path) {
 
 std::string ModelConfig::to_yaml() const {
   std::ostringstream o;
-  o << "name: " << name << "\nbackbone: " << backbone << "\nbackbone_base_width: " << backbone_base_width
+  o << "name: " << name << "\narchitecture: " << architecture << "\nego_mlp_hidden: " << ego_mlp_hidden << "\nbackbone: " << backbone << "\nbackbone_base_width: " << backbone_base_width
     << "\ncart_mode: " << cart_mode << "\ncart_dim: " << cart_dim << "\ncart_blocks: " << cart_blocks
     << "\ncart_heads: " << cart_heads << "\ncart_mlp_ratio: " << cart_mlp_ratio << "\ncart_dropout: " << cart_dropout
     << "\ncart_pool_h: " << cart_pool_h << "\ncart_pool_w: " << cart_pool_w << "\nfpn_dim: " << fpn_dim

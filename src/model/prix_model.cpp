@@ -29,6 +29,14 @@ std::pair<torch::Tensor, torch::Tensor> AgentHeadImpl::forward(const torch::Tens
 
 PrixModelImpl::PrixModelImpl(const ModelConfig& c) : cfg_(c) {
   c.validate("model config");
+  if (c.architecture == "ego_status_mlp") {
+    // NAVSIM's EgoStatusMLPAgent: 3 hidden ReLU layers, no output squashing.
+    const int64_t h = c.ego_mlp_hidden;
+    _mlp = register_module("_mlp", torch::nn::Sequential(torch::nn::Linear(c.status_dim, h), torch::nn::ReLU(),
+                                                         torch::nn::Linear(h, h), torch::nn::ReLU(), torch::nn::Linear(h, h),
+                                                         torch::nn::ReLU(), torch::nn::Linear(h, c.num_poses * 3)));
+    return;
+  }
   const int64_t E = c.d_model, slots = c.num_tokens() + 1;
   _backbone = register_module("_backbone", Backbone(c));
   _keyval_embedding = register_module("_keyval_embedding", torch::nn::Embedding(slots, E));
@@ -84,8 +92,15 @@ PrixModelImpl::Encoded PrixModelImpl::encode(const torch::Tensor& camera, const 
 }
 
 PrixOutputs PrixModelImpl::forward(const torch::Tensor& camera, const torch::Tensor& status, const ForwardOptions& opt) {
-  auto e = encode(camera, status);
   PrixOutputs out;
+  if (is_ego_status_mlp()) {  // blind baseline: the camera is ignored
+    TORCH_CHECK(status.dim() == 2 && status.size(1) == cfg_.status_dim, "status_feature must be [B,", cfg_.status_dim, "]");
+    out.trajectory = _mlp->forward(status).view({status.size(0), cfg_.num_poses, 3});
+    out.trajectory_modes = out.trajectory.unsqueeze(1);
+    out.trajectory_scores = torch::zeros({status.size(0), 1}, status.options());
+    return out;
+  }
+  auto e = encode(camera, status);
   HeadInputs hin{e.grid, e.agents_query, e.traj_query};
   HeadOutput h;
   if (diffusion_head) {

@@ -9,6 +9,10 @@ namespace prix::model {
 
 struct ModelConfig {
   std::string name = "prix";
+  // prix = the PRIX network; ego_status_mlp = NAVSIM's blind baseline (status vector only, an
+  // MLP `_mlp` of ego_mlp_hidden units x 3 hidden layers to num_poses x 3).
+  std::string architecture = "prix";
+  int ego_mlp_hidden = 512;
   // Backbone
   std::string backbone = "resnet34";        // resnet18 | resnet34 | resnet50
   int backbone_base_width = 64;             // 64 = standard ResNet; smaller for tiny presets

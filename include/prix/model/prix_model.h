@@ -66,6 +66,9 @@ class PrixModelImpl : public torch::nn::Module {
   TransformerPlannerHead transformer_head{nullptr};
   LstmPlannerHead lstm_head{nullptr};
   torch::nn::Sequential bev_proj{nullptr};
+  torch::nn::Sequential _mlp{nullptr};  // ego_status_mlp architecture only
+
+  bool is_ego_status_mlp() const { return cfg_.architecture == "ego_status_mlp"; }
 
  private:
   ModelConfig cfg_;

@@ -1,0 +1,35 @@
+// `prix train`: train a model preset on a world dataset split.
+#include <cstdio>
+
+#include "common.h"
+#include "prix/train/trainer.h"
+#include "verb.h"
+
+namespace {
+prix::app::Verb v("train", "train a model on a dataset (checkpoints, metrics, validation PDMS, resume)", [](CLI::App& sub) {
+  auto o = std::make_shared<prix::train::TrainRunOptions>();
+  auto seed = std::make_shared<uint64_t>(0);
+  sub.add_option("--model", o->model_config, "model config YAML or preset name")->required();
+  sub.add_option("--train", o->train_config, "training recipe YAML (configs/train/*.yaml)")->required();
+  sub.add_option("--data", o->data_dir, "dataset directory (prix world generate)")->required();
+  sub.add_option("--out", o->out_dir, "run directory")->required();
+  sub.add_flag("--resume", o->resume, "continue from the run's latest checkpoint (bit-exact on CPU)");
+  auto* so = sub.add_option("--seed", *seed, "seed (overrides the recipe's)");
+  sub.add_option("--threads", o->threads, "intra-op threads (default: all cores)");
+  sub.add_option("--epochs", o->epochs, "override the recipe's epoch count");
+  sub.add_option("--train-split", o->train_split, "training split")->capture_default_str();
+  sub.add_option("--val-split", o->val_split, "validation split")->capture_default_str();
+  return std::function<int()>([o, seed, so]() -> int {
+    o->model_config = prix::app::resolve_model_config(o->model_config);
+    o->has_seed = so->count() > 0;
+    o->seed = *seed;
+    auto r = prix::train::run_training(*o);
+    if (!r.final_weights.empty()) {
+      std::printf("trained %d epochs, %lld steps, %.1f samples/s, %.0f s; weights: %s\n", r.epochs, (long long)r.steps,
+                  r.samples_per_s, r.wall_s, r.final_weights.c_str());
+      for (auto& v : r.validation) std::printf("  epoch %d validation PDMS %.2f\n", v.epoch, 100 * v.pdms);
+    }
+    return 0;
+  });
+});
+}  // namespace

@@ -1,0 +1,28 @@
+// Plans every scene of a dataset split with a model (eval mode, batched): the bridge between a
+// trained network and the scorers (`prix eval --agent checkpoint:...`, validation PDMS, demo).
+#pragma once
+#include <map>
+#include <string>
+#include <vector>
+
+#include "prix/data/loader.h"
+#include "prix/geom/types.h"
+#include "prix/model/prix_model.h"
+
+namespace prix::infer {
+
+struct PredictOptions {
+  int batch = 8;
+  int workers = 2;
+  bool progress = true;
+  model::NoiseMode noise = model::NoiseMode::Zero;
+};
+
+// token -> 8 poses (ego frame). The model is put in eval mode and restored to its previous mode.
+std::map<std::string, std::vector<geom::Pose2>> predict_dataset(model::PrixModel& m, const data::SceneDataset& ds,
+                                                                const PredictOptions& opt);
+
+// The FeatureSpec a model preset needs (camera size from the config, BEV size, agents, poses).
+data::FeatureSpec feature_spec_for(const model::ModelConfig& cfg);
+
+}  // namespace prix::infer

@@ -1,0 +1,59 @@
+#include "prix/infer/batch_predict.h"
+
+#include <torch/torch.h>
+
+#include "prix/core/progress.h"
+
+namespace prix::infer {
+
+data::FeatureSpec feature_spec_for(const model::ModelConfig& c) {
+  data::FeatureSpec s;
+  s.image_width = c.image_w, s.image_height = c.image_h;
+  s.bev_rows = c.bev_h, s.bev_cols = c.bev_w;
+  // The BEV target always covers 32 m ahead x 64 m wide; smaller maps use coarser pixels.
+  s.bev_pixel_m = 32.0 / c.bev_h;
+  s.num_agents = c.num_agents;
+  s.num_poses = c.num_poses;
+  return s;
+}
+
+std::map<std::string, std::vector<geom::Pose2>> predict_dataset(model::PrixModel& m, const data::SceneDataset& ds,
+                                                                const PredictOptions& opt) {
+  const bool was_training = m->is_training();
+  m->eval();
+  std::map<std::string, std::vector<geom::Pose2>> out;
+  data::PrefetchLoader loader(ds, opt.workers);
+  Progress bar("plan", (int64_t)ds.size(), opt.progress);
+  auto batch_of = [&](size_t start) {
+    std::vector<size_t> idx;
+    for (size_t i = start; i < std::min(ds.size(), start + opt.batch); ++i) idx.push_back(i);
+    return idx;
+  };
+  for (size_t start = 0; start < ds.size(); start += opt.batch) {
+    auto idx = batch_of(start);
+    auto b = loader.get(idx);
+    if (start + opt.batch < ds.size()) loader.prefetch(batch_of(start + opt.batch));
+    model::ForwardOptions fo;
+    fo.noise = opt.noise;
+    fo.aux_heads = false;
+    fo.fast.cache_value_proj = true;
+    fo.fast.skip_last_ddim = true;
+    torch::Tensor traj;
+    {
+      torch::InferenceMode g;
+      traj = m->forward(b.camera, b.status, fo).trajectory.to(torch::kCPU, torch::kFloat64).contiguous();
+    }
+    auto a = traj.accessor<double, 3>();
+    for (size_t k = 0; k < idx.size(); ++k) {
+      std::vector<geom::Pose2> poses;
+      for (int t = 0; t < traj.size(1); ++t) poses.push_back({a[k][t][0], a[k][t][1], a[k][t][2]});
+      out[b.tokens[k]] = poses;
+    }
+    bar.tick((int64_t)idx.size());
+  }
+  bar.done();
+  if (was_training) m->train();
+  return out;
+}
+
+}  // namespace prix::infer
