@@ -196,10 +196,10 @@ RoadScn make_road(Setup& su, Rng& r, bool curvy, int nf_min, double curv_scale =
     const double R = r.u(45, 180) / curv_scale;
     const double k = (r.p(0.5) ? 1 : -1) / R;
     const double arc = std::min(r.u(40, 120), 1.4 * M_PI / 2 * R);
-    pieces = {{L0, 0}, {arc, k}, {r.p(0.3) ? 60.0 : 40.0, r.p(0.3) ? -k * 0.7 : 0.0}, {400 - L0 - arc, 0}};
+    pieces = {{L0, 0}, {arc, k}, {r.p(0.3) ? 60.0 : 40.0, r.p(0.3) ? -k * 0.7 : 0.0}, {std::max(40.0, 330 - L0 - arc - 50), 0}};
   } else {
     const double k = r.p(0.5) ? (r.p(0.5) ? 1 : -1) / r.u(500, 2000) : 0.0;
-    pieces = {{400, k}};
+    pieces = {{330, k}};
   }
   RoadOpts o;
   const double kn = r.u();
@@ -210,7 +210,7 @@ RoadScn make_road(Setup& su, Rng& r, bool curvy, int nf_min, double curv_scale =
   o.parking_right = r.p(0.35);
   o.parking_left = !o.parking_right && r.p(0.1);
   o.walk_w = r.u(2.5, 4.0);
-  Polyline ref = make_reference({-110, 0, 0}, pieces);
+  Polyline ref = make_reference({-110, 0, 0}, pieces, 15.0, 2.0);
   RoadScn rs;
   rs.road = add_road(su.net, ref, o, r);
   rs.limit = o.speed_mps;
@@ -711,7 +711,6 @@ scene::Scene generate_scene(const WorldConfig& cfg, uint64_t seed, const Generat
     s.cameras = make_camera_rig(cfg.camera_width, cfg.camera_height);
     if (opt.render && cfg.render) render_cameras(s, su.net, weather, r.next());
     // Thin the stored polylines (2 m) to keep files small; polygons keep their vertices.
-    for (auto& l : s.map.lanes) l.centerline = thin(l.centerline, 2.0), l.left_boundary = thin(l.left_boundary, 2.0), l.right_boundary = thin(l.right_boundary, 2.0);
     for (auto& l : s.map.lane_connectors) l.centerline = thin(l.centerline, 1.0);
     for (auto& k : s.map.markings) k.line = thin(k.line, 2.0);
     s.route_centerline = thin(s.route_centerline, 1.0);
