@@ -134,6 +134,9 @@ std::vector<SceneResult> score_scenes(size_t count, const std::function<scene::S
         scene::Scene s = load(i);
         r.token = s.token;
         r.name = s.scenario.empty() ? s.token : s.scenario;
+        r.log_name = s.log_name;
+        r.start_time_s = static_cast<double>(s.current().time_us) / 1e6;
+        r.synthetic = s.token.size() == 17;
         auto tb = std::chrono::steady_clock::now();
         auto scorer = std::make_shared<SceneScorer>(s, opt.version);
         auto traj = agent(s, *scorer);
@@ -179,7 +182,63 @@ std::vector<SceneResult> score_scenes(size_t count, const std::function<scene::S
   work();
   for (auto& t : pool) t.join();
   prog.done();
+  if (opt.version == ScorerVersion::V2_2) apply_one_stage_ec(res);
   return res;
+}
+
+void apply_one_stage_ec(std::vector<SceneResult>& results) {
+  std::map<std::string, std::vector<SceneResult*>> logs;
+  for (auto& r : results)
+    if (r.valid && !r.synthetic && !r.log_name.empty()) logs[r.log_name].push_back(&r);
+  for (auto& [log, v] : logs) {
+    std::stable_sort(v.begin(), v.end(), [](auto* a, auto* b) { return a->start_time_s < b->start_time_s; });
+    for (size_t i = 1; i < v.size(); ++i) {
+      double dt = v[i]->start_time_s - v[i - 1]->start_time_s;
+      if (!(dt > 0 && dt <= 0.55) || v[i]->simulated.size() != kNumStates || v[i - 1]->simulated.size() != kNumStates)
+        continue;
+      v[i]->row.ec = extended_comfort(v[i]->simulated, v[i - 1]->simulated, dt).ec;
+      v[i]->row.score = epdms_final(v[i]->row);
+    }
+  }
+}
+
+double two_stage_epdms(const std::vector<TwoStageEntry>& entries, const TwoStageInputs& in) {
+  auto get = [](const std::map<std::string, double>& m, const std::string& k) {
+    auto it = m.find(k);
+    return it == m.end() ? std::nan("") : it->second;
+  };
+  auto group = [&](const std::string& anchor, const std::vector<std::string>& toks) {
+    double s_anchor = get(in.score, anchor);
+    auto ep = in.planned_endpoint.find(anchor);
+    std::vector<double> w, s;
+    for (auto& t : toks) {
+      if (!in.score.count(t)) continue;
+      s.push_back(in.score.at(t));
+      auto sp = in.start_position.find(t);
+      double d2 = (ep != in.planned_endpoint.end() && sp != in.start_position.end())
+                      ? std::pow(ep->second.x - sp->second.x, 2) + std::pow(ep->second.y - sp->second.y, 2)
+                      : std::nan("");
+      w.push_back(std::exp(-d2 / (2 * 0.1)));
+    }
+    if (s.empty()) return std::nan("");
+    double ws = 0;
+    for (double x : w) ws += x;
+    if (std::isnan(ws) || std::fabs(ws) <= 1e-8) w.assign(w.size(), 1.0 / w.size());
+    double num = 0, den = 0;
+    for (size_t i = 0; i < s.size(); ++i) num += w[i] * s[i], den += w[i];
+    return s_anchor * (num / den);
+  };
+  double total = 0;
+  int n = 0;
+  for (auto& e : entries) {
+    std::vector<std::string> now, prev;
+    for (auto& [a, b] : e.followups) now.push_back(a), prev.push_back(b);
+    double v = (group(e.orig, now) + group(e.prev, prev)) / 2.0;
+    if (std::isnan(v)) continue;
+    total += v;
+    ++n;
+  }
+  return n ? total / n : std::nan("");
 }
 
 namespace {

@@ -429,3 +429,46 @@ TEST(Simulation, ReferenceInterpolationHoldsShortTrajectories) {
   EXPECT_NEAR(ref[40].x, 10.0, 1e-12);
   EXPECT_THROW(reference_from_local(e, {{5, 0, std::nan("")}}, 0.5), prix::Error);
 }
+
+#include "prix/eval/runner.h"
+
+TEST(RulesV2, TwoStageAggregation) {
+  // One entry: orig scores 0.8, prev 0.6. Follow-ups A (start exactly at orig's planned end,
+  // weight 1) scores 1.0 and B (1 m away, weight exp(-1 / 0.2) = 0.006738) scores 0.0:
+  // g1 = 0.8 * (1.0 / 1.006738) = 0.794645; prev group: both far (weights ~0) -> uniform:
+  // g2 = 0.6 * 0.5 = 0.3; EPDMS = (g1 + g2) / 2.
+  TwoStageEntry e{"orig", "prev", {{"A", "pA"}, {"B", "pB"}}};
+  TwoStageInputs in;
+  in.score = {{"orig", 0.8}, {"prev", 0.6}, {"A", 1.0}, {"B", 0.0}, {"pA", 1.0}, {"pB", 0.0}};
+  in.planned_endpoint = {{"orig", {10, 0}}, {"prev", {0, 0}}};
+  in.start_position = {{"A", {10, 0}}, {"B", {11, 0}}, {"pA", {100, 0}}, {"pB", {200, 0}}};
+  double g1 = 0.8 * (1.0 / (1.0 + std::exp(-1.0 / 0.2)));
+  EXPECT_NEAR(two_stage_epdms({e}, in), (g1 + 0.3) / 2.0, 1e-12);
+  // A missing stage-1 score makes the entry NaN; NaN entries are skipped.
+  in.score.erase("prev");
+  EXPECT_TRUE(std::isnan(two_stage_epdms({e}, in)));
+}
+
+TEST(RulesV2, OneStageEcPairsConsecutiveScenesOfALog) {
+  auto plan = [](double a) {
+    States s(kNumStates);
+    for (auto& q : s) q.ax = a;
+    return s;
+  };
+  std::vector<SceneResult> r(3);
+  for (int i = 0; i < 3; ++i) {
+    r[i].valid = true;
+    r[i].log_name = "log";
+    r[i].token = "t" + std::to_string(i);
+    r[i].row.lk = r[i].row.hc = 1;
+    r[i].row.score = epdms_final(r[i].row);
+  }
+  r[0].start_time_s = 10.0, r[1].start_time_s = 10.5, r[2].start_time_s = 11.0;
+  r[0].simulated = plan(1.0), r[1].simulated = plan(1.2), r[2].simulated = plan(2.5);
+  apply_one_stage_ec(r);
+  EXPECT_TRUE(std::isnan(r[0].row.ec));  // first of the chain: no predecessor
+  EXPECT_EQ(r[1].row.ec, 1.0);           // |1.2 - 1.0| = 0.2 <= 0.7
+  EXPECT_EQ(r[2].row.ec, 0.0);           // |2.5 - 1.2| = 1.3 > 0.7
+  EXPECT_DOUBLE_EQ(r[2].row.score, (5.0 + 5.0 + 2.0 + 2.0 + 0.0) / 16.0);
+  EXPECT_DOUBLE_EQ(r[1].row.score, 1.0);
+}

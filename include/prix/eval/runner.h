@@ -25,7 +25,9 @@ std::vector<geom::Pose2> pdm_closed_trajectory(const SceneScorer& scorer);
 std::map<std::string, std::vector<geom::Pose2>> read_trajectories_file(const std::string& path);
 
 struct SceneResult {
-  std::string token, name;
+  std::string token, name, log_name;
+  double start_time_s = 0;
+  bool synthetic = false;
   bool valid = false;
   std::string error;
   MetricRow row, pdm_row;
@@ -53,6 +55,25 @@ struct RunOptions {
 // only `threads` scenes are in memory at a time.
 std::vector<SceneResult> score_scenes(size_t count, const std::function<scene::Scene(size_t)>& load,
                                       const AgentFn& agent, const RunOptions& opt);
+
+// EPDMS one-stage EC (spec §2.6): original scenes of one log sorted by start time, each paired
+// with its predecessor when 0 < dt <= 0.55 s; EC goes on the later scene and its score is
+// recomputed (/16); scenes without a predecessor keep EC = NaN (/14).
+void apply_one_stage_ec(std::vector<SceneResult>& results);
+
+// EPDMS two-stage aggregation (spec §2.7) over scored scenes.
+struct TwoStageEntry {
+  std::string orig, prev;                                       // stage-1 tokens (t, t - 0.5 s)
+  std::vector<std::pair<std::string, std::string>> followups;   // (now token, prev token) synthetic
+};
+struct TwoStageInputs {
+  std::map<std::string, double> score;                // final per-scene score
+  std::map<std::string, geom::Vec2> planned_endpoint;  // stage-1 scenes: agent's 4 s pose, global
+  std::map<std::string, geom::Vec2> start_position;    // synthetic scenes: start rear axle, global
+};
+// Mean over entries (NaN entries skipped) of (g1 + g2) / 2 with Gaussian-weighted follow-ups
+// (sigma^2 = 0.1 m^2, uniform if the weights sum to ~0).
+double two_stage_epdms(const std::vector<TwoStageEntry>& entries, const TwoStageInputs& in);
 
 // Writes the NAVSIM report; `extra` goes into summary.json (agent, data, split, timing...).
 void write_navsim_report(const std::string& dir, const std::vector<SceneResult>& results, const RunOptions& opt,
