@@ -272,28 +272,38 @@ Obj make_agent(const scene::Agent& a, const geom::OrientedBox& b, bool braking, 
   return o;
 }
 
-struct DistMap {
-  cv::Mat dist;  // CV_32F ground distance per pixel (1e6 above the horizon)
+// Per-pixel ground fog weight and headlight gain for one camera geometry and weather, cached.
+struct GroundMaps {
+  cv::Mat fog;   // CV_32F weight in [0, 1]; -1 above the horizon
+  cv::Mat gain;  // CV_32F headlight gain (1 by day)
 };
-const DistMap& ground_distance(const Cam& c) {
+const GroundMaps& ground_maps(const Cam& c, double fog_dist, bool night) {
   static std::mutex mu;
-  static std::map<std::vector<double>, DistMap> cache;
-  std::vector<double> key{c.fx, c.fy, c.cx, c.cy, (double)c.W, (double)c.H, c.t.x, c.t.y, c.t.z, c.f.x, c.f.y, c.f.z, c.r.x, c.r.y};
+  static std::map<std::vector<double>, GroundMaps> cache;
+  std::vector<double> key{c.fx, c.fy, c.cx, c.cy, (double)c.W, (double)c.H, c.t.x, c.t.y, c.t.z,
+                          c.f.x, c.f.y, c.f.z, c.r.x, c.r.y, fog_dist, night ? 1.0 : 0.0};
   std::lock_guard<std::mutex> lk(mu);
   auto it = cache.find(key);
   if (it != cache.end()) return it->second;
-  DistMap m;
-  m.dist = cv::Mat(c.H, c.W, CV_32F);
+  GroundMaps m;
+  m.fog = cv::Mat(c.H, c.W, CV_32F);
+  m.gain = cv::Mat(c.H, c.W, CV_32F);
   for (int v = 0; v < c.H; ++v)
     for (int u = 0; u < c.W; ++u) {
       const double xc = (u + 0.5 - c.cx) / c.fx, yc = (v + 0.5 - c.cy) / c.fy;
       V3 d{c.r.x * xc + c.d.x * yc + c.f.x, c.r.y * xc + c.d.y * yc + c.f.y, c.r.z * xc + c.d.z * yc + c.f.z};
-      float dist = 1e6f;
+      float fog = -1.f, gain = 1.f;
       if (d.z < -1e-6) {
         const double t = -c.t.z / d.z;
-        dist = (float)(t * std::sqrt(d.x * d.x + d.y * d.y + d.z * d.z));
+        const double dist = t * std::sqrt(d.x * d.x + d.y * d.y + d.z * d.z);
+        fog = (float)(1 - std::exp(-dist / fog_dist));
+        if (night) {
+          const double ang = std::atan2(d.y, d.x);
+          gain = (float)(1.0 + 3.5 * std::exp(-std::pow(ang / 0.45, 2)) * std::exp(-dist / 22.0));
+        }
       }
-      m.dist.at<float>(v, u) = dist;
+      m.fog.at<float>(v, u) = fog;
+      m.gain.at<float>(v, u) = gain;
     }
   return cache.emplace(key, std::move(m)).first->second;
 }
@@ -339,25 +349,18 @@ void render_one(const scene::Scene& s, const Cam& c, cv::Mat& img, const Ctx& cx
     cv::fillPoly(img, &pp, &n, 1, cvc(col), cv::LINE_8, 3);
   }
   // Per-pixel fog / headlight falloff on the ground layers.
-  const DistMap& dm = ground_distance(c);
+  const GroundMaps& gm = ground_maps(c, cx.w.fog_dist, cx.w.night);
+  const float fogc[3] = {(float)cx.w.fog.r, (float)cx.w.fog.g, (float)cx.w.fog.b};
   for (int v = 0; v < c.H; ++v) {
     uint8_t* row = img.ptr<uint8_t>(v);
-    const float* dr = dm.dist.ptr<float>(v);
+    const float* fr = gm.fog.ptr<float>(v);
+    const float* gr = gm.gain.ptr<float>(v);
     for (int u = 0; u < c.W; ++u) {
-      const double d = dr[u];
-      if (d > 9e5) continue;
-      double gain = 1.0;
-      if (cx.w.night) {
-        const double xc = (u + 0.5 - c.cx) / c.fx;
-        const double ang = std::atan2(c.r.y * xc + c.f.y, c.r.x * xc + c.f.x);
-        gain = 1.0 + 3.5 * std::exp(-std::pow(ang / 0.45, 2)) * std::exp(-d / 22.0);
-      }
-      const double f = 1 - std::exp(-d / cx.w.fog_dist);
+      const float f = fr[u];
+      if (f < 0) continue;
       for (int k = 0; k < 3; ++k) {
-        const double fc = k == 0 ? cx.w.fog.r : (k == 1 ? cx.w.fog.g : cx.w.fog.b);
-        double val = row[3 * u + k] * gain;
-        val = val * (1 - f) + fc * f;
-        row[3 * u + k] = (uint8_t)std::clamp(val, 0.0, 255.0);
+        const float val = row[3 * u + k] * gr[u] * (1 - f) + fogc[k] * f;
+        row[3 * u + k] = (uint8_t)std::min(255.f, std::max(0.f, val + 0.5f));
       }
     }
   }
