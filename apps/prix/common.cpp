@@ -6,6 +6,9 @@
 
 #include "prix/core/atomic_file.h"
 #include "prix/core/error.h"
+#include "prix/data/loader.h"
+#include "prix/infer/batch_predict.h"
+#include "prix/infer/planner.h"
 #include "prix/model/weights.h"
 #include "prix/torchutil/runtime.h"
 
@@ -41,5 +44,17 @@ model::PrixModel make_model(const std::string& config_arg, const std::string& we
 }
 
 int setup_threads(int threads) { return set_threads(threads); }
+
+std::map<std::string, std::vector<geom::Pose2>> checkpoint_trajectories(const std::string& weights, const std::string& data_dir,
+                                                                        const std::string& split, int threads, bool progress) {
+  set_threads(threads);
+  auto cfg = infer::config_from_weights(weights);
+  model::PrixModel m(cfg);
+  model::load_weights(weights, *m);
+  data::SceneDataset ds(data_dir, split, infer::feature_spec_for(cfg), !m->is_ego_status_mlp());
+  infer::PredictOptions po;
+  po.progress = progress;
+  return infer::predict_dataset(m, ds, po);
+}
 
 }  // namespace prix::app

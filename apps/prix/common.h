@@ -1,6 +1,10 @@
 // Helpers shared by the verbs: config lookup, model construction, thread setup.
 #pragma once
+#include <map>
 #include <memory>
+#include <vector>
+
+#include "prix/geom/types.h"
 #include <string>
 
 #include "prix/model/config.h"
@@ -14,6 +18,11 @@ std::string resolve_model_config(const std::string& arg);
 
 // Builds the model from a config (and weights, if given), in eval mode, with `threads` set.
 model::PrixModel make_model(const std::string& config_arg, const std::string& weights, model::ModelConfig* cfg_out);
+
+// Plans every scene of a world dataset split with a trained model (weights/checkpoint with
+// model_config metadata): token -> trajectory, for `prix eval --agent checkpoint:W`.
+std::map<std::string, std::vector<geom::Pose2>> checkpoint_trajectories(const std::string& weights, const std::string& data_dir,
+                                                                        const std::string& split, int threads, bool progress);
 
 // Sets torch's intra-op threads (<= 0: all cores) and returns the count.
 int setup_threads(int threads);

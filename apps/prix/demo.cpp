@@ -1,37 +1,256 @@
-// `prix demo` (placeholder until the full demo lands): runs prix on a synthetic input and prints
-// the planned trajectory.
+// `prix demo`: the whole story on the built-in synthetic world, on a laptop. Generates a world,
+// makes anchors, trains prix-tiny and the blind ego-status MLP, scores both and the
+// constant-velocity and expert agents with PDMS on the held-out test split, and writes a report
+// folder (summary.json / summary.md, loss curves, per-agent score reports, pictures of planned
+// vs expert trajectories on camera and BEV views).
+#include <chrono>
 #include <cstdio>
+#include <filesystem>
+#include <set>
+#include <tuple>
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "common.h"
+#include "prix/core/atomic_file.h"
+#include "prix/core/error.h"
+#include "prix/core/log.h"
+#include "prix/data/builders.h"
+#include "prix/data/world_dataset.h"
+#include "prix/eval/runner.h"
+#include "prix/infer/batch_predict.h"
+#include "prix/infer/planner.h"
+#include "prix/model/weights.h"
 #include "prix/torchutil/runtime.h"
+#include "prix/train/anchors.h"
+#include "prix/train/train_config.h"
+#include "prix/train/trainer.h"
+#include "prix/viz/bev.h"
+#include "prix/viz/camera_overlay.h"
+#include "prix/world/dataset.h"
+#include "prix/world/world.h"
 #include "verb.h"
 
 namespace {
+namespace fs = std::filesystem;
+using namespace prix;
+using Clock = std::chrono::steady_clock;
+
 struct Opts {
-  std::string model = "prix";
+  std::string out = "runs/demo";
   uint64_t seed = 0;
-  int threads = 0;
+  int threads = 0, scenes = 0, epochs = 0;
+  bool quick = false;
 };
-prix::app::Verb v("demo", "run the planner end to end on the built-in synthetic world", [](CLI::App& sub) {
+
+std::string config_path(const std::string& rel) {
+  // configs/ next to the source tree of the binary (build/prix -> repo), or the current dir.
+  for (auto base : {fs::path(app::resolve_model_config("prix")).parent_path().parent_path().parent_path(), fs::current_path()}) {
+    auto p = base / rel;
+    if (fs::exists(p)) return p.string();
+  }
+  throw FileError(rel, "config not found");
+}
+
+using Trajs = std::map<std::string, std::vector<geom::Pose2>>;
+
+nlohmann::ordered_json agent_summary(const std::vector<eval::SceneResult>& res) {
+  double nc = 0, dac = 0, ddc = 0, ttc = 0, ep = 0, c = 0, s = 0;
+  int n = 0;
+  for (auto& r : res) {
+    if (!r.valid) continue;
+    ++n;
+    nc += r.row.nc, dac += r.row.dac, ddc += r.row.ddc, ttc += r.row.ttc, ep += r.row.ep, c += r.row.c, s += r.row.score;
+  }
+  const double k = n ? 100.0 / n : 0.0;
+  nlohmann::ordered_json j;
+  j["PDMS"] = s * k;
+  j["NC"] = nc * k, j["DAC"] = dac * k, j["DDC"] = ddc * k, j["TTC"] = ttc * k, j["EP"] = ep * k, j["C"] = c * k;
+  j["scenes"] = n;
+  j["invalid"] = (int)res.size() - n;
+  return j;
+}
+
+void write_png(const std::string& path, const cv::Mat& img) {
+  std::vector<uchar> png;
+  cv::imencode(".png", img, png);
+  write_file_atomic(path, std::string(png.begin(), png.end()));
+}
+
+// Camera view with trajectories above the BEV picture of the same scene.
+cv::Mat scene_picture(const scene::Scene& s, const std::vector<std::pair<std::string, std::pair<std::vector<geom::Pose2>, cv::Scalar>>>& t) {
+  auto rgb = data::stitched_camera(s, 1024, 256);
+  cv::Mat cam(256, 1024, CV_8UC3, rgb.data()), bgr;
+  cv::cvtColor(cam, bgr, cv::COLOR_RGB2BGR);
+  std::vector<viz::BevTrajectory> extra;
+  int y = 20;
+  for (auto& [name, pc] : t) {
+    viz::draw_trajectory_on_camera(bgr, s.cameras, pc.first, pc.second, 2);
+    extra.push_back({pc.first, pc.second, name, name != "expert"});
+    cv::putText(bgr, name, {10, y}, cv::FONT_HERSHEY_SIMPLEX, 0.55, pc.second, 2, cv::LINE_AA);
+    y += 22;
+  }
+  viz::BevStyle st;
+  st.width = 1024, st.height = 520;
+  cv::Mat bev = viz::draw_bev(s, st, extra);
+  cv::Mat out;
+  cv::vconcat(bgr, bev, out);
+  return out;
+}
+
+prix::app::Verb v("demo", "the whole story on the built-in synthetic world: generate, train, score, report", [](CLI::App& sub) {
   auto o = std::make_shared<Opts>();
-  sub.add_option("--model", o->model, "model config or preset")->capture_default_str();
-  sub.add_option("--seed", o->seed, "seed")->capture_default_str();
+  sub.add_option("--out", o->out, "report directory")->capture_default_str();
+  sub.add_option("--seed", o->seed, "seed of the world and of training")->capture_default_str();
   sub.add_option("--threads", o->threads, "threads (default: all cores)");
+  sub.add_option("--scenes", o->scenes, "world size (default 700; --quick 120)");
+  sub.add_option("--epochs", o->epochs, "prix-tiny epochs (default from configs/train/tiny.yaml; --quick 1)");
+  sub.add_flag("--quick", o->quick, "2-minute smoke run (tiny world, 1 epoch): checks the pipeline, not the planner");
   return std::function<int()>([o]() -> int {
-    using namespace prix;
-    int th = app::setup_threads(o->threads);
-    seed_everything(o->seed);
-    model::ModelConfig cfg;
-    auto m = app::make_model(o->model, "", &cfg);
-    auto cam = torch::rand({1, 3, cfg.image_h, cfg.image_w});
-    auto st = torch::tensor({0.f, 1.f, 0.f, 0.f, 8.f, 0.f, 0.f, 0.f}).view({1, 8});
-    torch::InferenceMode g;
-    auto out = m->forward(cam, st);
-    std::printf("model %s (%lld parameters, seed %llu, %d threads), untrained, synthetic input:\n", cfg.name.c_str(),
-                (long long)model::count_parameters(*m), (unsigned long long)o->seed, th);
-    for (int i = 0; i < cfg.num_poses; ++i)
-      std::printf("  t=%.1fs  x=%8.3f  y=%8.3f  heading=%7.4f\n", 0.5 * (i + 1), out.trajectory[0][i][0].item<float>(),
-                  out.trajectory[0][i][1].item<float>(), out.trajectory[0][i][2].item<float>());
+    const auto t0 = Clock::now();
+    const int threads = set_threads(o->threads);
+    const int scenes = o->scenes > 0 ? o->scenes : (o->quick ? 120 : 700);
+    const std::string out = fs::absolute(o->out).string();
+    make_dirs(out);
+    log_info("demo: " + std::to_string(scenes) + " scenes, seed " + std::to_string(o->seed) + ", " + std::to_string(threads) +
+             " threads, report in " + out);
+    nlohmann::ordered_json timing;
+    auto lap = [&, last = Clock::now()](const std::string& what) mutable {
+      double s = std::chrono::duration<double>(Clock::now() - last).count();
+      timing[what] = s;
+      last = Clock::now();
+      log_info("demo: " + what + " done in " + std::to_string((int)s) + " s");
+    };
+    // 1. world
+    const std::string world = out + "/world";
+    {
+      auto wc = world::load_world_config(config_path("configs/world/default.yaml"));
+      world::DatasetOptions d;
+      d.out = world, d.scenes = scenes, d.seed = o->seed, d.threads = threads;
+      world::generate_dataset(wc, d);
+    }
+    lap("world");
+    // 2. anchors
+    const std::string anchors = out + "/anchors.safetensors";
+    {
+      train::KMeansOptions k;
+      k.k = 20, k.seed = o->seed;
+      auto a = train::compute_anchors(train::load_trajectories(world, "train"), k);
+      train::save_anchors(anchors, a, {{"data", world}, {"split", "train"}, {"seed", std::to_string(o->seed)}});
+    }
+    lap("anchors");
+    // 3. training: prix-tiny and the blind baseline, with the demo's anchors and a feature cache
+    auto recipe = [&](const std::string& rel, const std::string& name, int epochs) {
+      auto tc = train::TrainConfig::from_file(config_path(rel));
+      tc.anchors = anchors;
+      tc.seed = o->seed;
+      tc.data.feature_cache = out + "/cache";
+      if (epochs > 0) tc.epochs = epochs;
+      if (o->quick) tc.val_every_epochs = 0, tc.schedule.type = "constant";
+      const std::string p = out + "/" + name + ".train.yaml";
+      write_file_atomic(p, tc.to_yaml());
+      return p;
+    };
+    std::map<std::string, train::TrainRunResult> runs;
+    for (auto [name, model, rel, epochs] : std::vector<std::tuple<std::string, std::string, std::string, int>>{
+             {"prix-tiny", "prix-tiny", "configs/train/tiny.yaml", o->quick ? 1 : o->epochs},
+             {"ego-status-mlp", "ego-status-mlp", "configs/train/ego-mlp.yaml", o->quick ? 2 : 0}}) {
+      train::TrainRunOptions r;
+      r.model_config = app::resolve_model_config(model);
+      r.train_config = recipe(rel, name, epochs);
+      r.data_dir = world;
+      r.out_dir = out + "/runs/" + name;
+      r.threads = threads;
+      fs::remove_all(r.out_dir);  // a demo run starts clean (use `prix train --resume` to continue)
+      runs[name] = train::run_training(r);
+      lap("train " + name);
+    }
+    // 4. plan the test split with both models, score every agent
+    auto tokens = data::list_split(world, "test");
+    std::map<std::string, Trajs> planned;
+    for (auto& name : {"prix-tiny", "ego-status-mlp"}) {
+      auto w = runs[name].final_weights;
+      auto cfg = infer::config_from_weights(w);
+      model::PrixModel m(cfg);
+      model::load_weights(w, *m);
+      data::SceneDataset ds(world, "test", infer::feature_spec_for(cfg), !m->is_ego_status_mlp());
+      infer::PredictOptions po;
+      po.progress = false;
+      planned[name] = infer::predict_dataset(m, ds, po);
+    }
+    nlohmann::ordered_json summary;
+    summary["agents"] = nlohmann::ordered_json::object();
+    eval::RunOptions ro;
+    ro.threads = threads;
+    ro.progress = false;
+    for (std::string agent : {"prix-tiny", "ego-status-mlp", "constant-velocity", "expert"}) {
+      eval::AgentFn fn;
+      if (planned.count(agent)) {
+        const Trajs* t = &planned[agent];
+        fn = [t](const scene::Scene& s, const eval::SceneScorer&) { return t->at(s.token); };
+      } else if (agent == "expert") {
+        fn = [](const scene::Scene& s, const eval::SceneScorer&) { return eval::expert_trajectory(s); };
+      } else {
+        fn = [](const scene::Scene& s, const eval::SceneScorer&) { return eval::constant_velocity_trajectory(s); };
+      }
+      auto te = Clock::now();
+      auto res = eval::score_scenes(tokens.size(), [&](size_t i) { return data::load_scene(world, tokens[i], false); }, fn, ro);
+      eval::write_navsim_report(out + "/eval/" + agent, res, ro, {{"agent", agent}, {"data", world}, {"split", "test"}},
+                                std::chrono::duration<double>(Clock::now() - te).count());
+      summary["agents"][agent] = agent_summary(res);
+    }
+    lap("score");
+    // 5. pictures: planned vs expert on camera + BEV for a few test scenes of different kinds
+    make_dirs(out + "/pictures");
+    std::vector<std::string> pictures;
+    std::set<std::string> kinds;
+    for (auto& tok : tokens) {
+      if (pictures.size() >= 6) break;
+      auto s = data::load_scene(world, tok, true);
+      if (kinds.count(s.scenario)) continue;
+      kinds.insert(s.scenario);
+      auto img = scene_picture(s, {{"expert", {eval::expert_trajectory(s), cv::Scalar(60, 200, 60)}},
+                                   {"prix-tiny", {planned["prix-tiny"].at(tok), cv::Scalar(0, 220, 255)}},
+                                   {"ego-status-mlp", {planned["ego-status-mlp"].at(tok), cv::Scalar(220, 80, 220)}}});
+      const std::string p = "pictures/" + s.scenario + "_" + tok + ".png";
+      write_png(out + "/" + p, img);
+      pictures.push_back(p);
+    }
+    lap("pictures");
+    // 6. report
+    const double wall = std::chrono::duration<double>(Clock::now() - t0).count();
+    summary["wall_s"] = wall;
+    summary["seed"] = o->seed;
+    summary["threads"] = threads;
+    summary["scenes"] = {{"total", scenes}, {"train", data::list_split(world, "train").size()}, {"val", data::list_split(world, "val").size()},
+                         {"test", tokens.size()}};
+    summary["quick"] = o->quick;
+    summary["metric"] = "PDMS, navsim-v1.1 rules, 0-100 scale, test split";
+    for (auto& [name, r] : runs)
+      summary["training"][name] = {{"epochs", r.epochs}, {"steps", r.steps}, {"samples_per_s", r.samples_per_s}, {"wall_s", r.wall_s},
+                                   {"weights", r.final_weights}};
+    summary["timing_s"] = timing;
+    summary["pictures"] = pictures;
+    write_file_atomic(out + "/summary.json", summary.dump(2) + "\n");
+    std::string md = "# prix demo\n\nSynthetic world, " + std::to_string(scenes) + " scenes (seed " + std::to_string(o->seed) +
+                     "), PDMS (NAVSIM v1.1 rules) on the " + std::to_string(tokens.size()) + "-scene test split, 0-100.\n\n" +
+                     "| agent | PDMS | NC | DAC | TTC | EP | C |\n|---|---|---|---|---|---|---|\n";
+    char buf[256];
+    for (auto& [name, j] : summary["agents"].items()) {
+      std::snprintf(buf, sizeof buf, "| %s | %.1f | %.1f | %.1f | %.1f | %.1f | %.1f |\n", name.c_str(), j["PDMS"].get<double>(),
+                    j["NC"].get<double>(), j["DAC"].get<double>(), j["TTC"].get<double>(), j["EP"].get<double>(), j["C"].get<double>());
+      md += buf;
+    }
+    std::snprintf(buf, sizeof buf, "\nWall time %.0f s on %d threads.\n\n", wall, threads);
+    md += buf;
+    md += "## Training\n\n![prix-tiny losses](runs/prix-tiny/loss_curves.png)\n\n![ego-status MLP losses](runs/ego-status-mlp/loss_curves.png)\n\n";
+    md += "## Planned (yellow: prix-tiny, magenta: ego-status MLP) vs expert (green)\n\n";
+    for (auto& p : pictures) md += "![](" + p + ")\n\n";
+    md += "Per-agent reports (scenes.csv with the reason of every zero, worst scenes): `eval/<agent>/`.\n";
+    write_file_atomic(out + "/summary.md", md);
+    std::printf("\n%s", md.substr(0, md.find("\n## Training")).c_str());
+    std::printf("report: %s/summary.md (summary.json, pictures/, runs/, eval/)\n", out.c_str());
     return 0;
   });
 });

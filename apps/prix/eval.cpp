@@ -8,6 +8,7 @@
 #include "prix/core/error.h"
 #include "prix/eval/cases.h"
 #include "prix/eval/runner.h"
+#include "common.h"
 #include "verb.h"
 
 namespace {
@@ -48,7 +49,7 @@ prix::app::Verb v("eval", "score agents with PDMS / EPDMS / nuScenes", [](CLI::A
   sub.add_option("--cases", o->cases, "folder (or file) of golden cases: navsim-case/1 or nuscenes-plan-case/1");
   sub.add_option("--data", o->data, "data set folder");
   sub.add_option("--split", o->split, "split to score (with --data)")->capture_default_str();
-  sub.add_option("--agent", o->agent, "expert | constant-velocity | pdm-closed | FILE (.safetensors / .json); default with --cases: the case's own trajectory");
+  sub.add_option("--agent", o->agent, "expert | constant-velocity | pdm-closed | checkpoint:WEIGHTS | FILE (.safetensors / .json); default with --cases: the case's own trajectory");
   sub.add_option("--metric", o->metric, "pdms | epdms | nuscenes (default: pdms; nuscenes for nuScenes cases)");
   sub.add_option("--out", o->out, "report folder")->required();
   sub.add_option("--threads", o->threads, "scenes scored in parallel")->capture_default_str()->check(CLI::Range(1, 1024));
@@ -108,7 +109,19 @@ prix::app::Verb v("eval", "score agents with PDMS / EPDMS / nuScenes", [](CLI::A
       return 0;
     }
     if (o->metric == "nuscenes") throw Error("--metric nuscenes with --data needs a nuScenes reader (not available yet); use --cases");
-    AgentFn agent = make_agent(o->agent, false);
+    AgentFn agent;
+    if (o->agent.rfind("checkpoint:", 0) == 0) {
+      // A trained model: plan every scene of the split first (batched), then score.
+      auto trajs = std::make_shared<std::map<std::string, std::vector<geom::Pose2>>>(
+          app::checkpoint_trajectories(o->agent.substr(11), o->data, o->split, o->threads, !o->no_progress));
+      agent = [trajs](const scene::Scene& s, const SceneScorer&) {
+        auto it = trajs->find(s.token);
+        if (it == trajs->end()) throw Error("checkpoint agent: no trajectory for scene " + s.token);
+        return it->second;
+      };
+    } else {
+      agent = make_agent(o->agent, false);
+    }
     auto ids = list_scenes(o->data, o->split);
     auto res = score_scenes(ids.size(), [&](size_t i) { return load_scene(ids[i]); }, agent, opt);
     double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
