@@ -1,6 +1,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <algorithm>
 #include <map>
 
 #include "prix/core/error.h"
@@ -154,17 +155,18 @@ TEST(Render, WeatherChangesTheImage) {
   WorldConfig cfg;
   GenerateOptions o;
   o.scenario = "lane_follow";
-  auto mean = [](const scene::Camera& c) {
-    double s = 0;
-    for (auto v : c.image_rgb) s += v;
-    return s / c.image_rgb.size();
+  auto median = [](const scene::Camera& c) {  // median brightness (robust to lit windows)
+    std::vector<int> l;
+    for (size_t i = 0; i + 2 < c.image_rgb.size(); i += 3) l.push_back(c.image_rgb[i] + c.image_rgb[i + 1] + c.image_rgb[i + 2]);
+    std::nth_element(l.begin(), l.begin() + l.size() / 2, l.end());
+    return l[l.size() / 2] / 3.0;
   };
   o.weather = "clear";
   scene::Scene clear = generate_scene(cfg, 77, o);
   o.weather = "night";
   scene::Scene night = generate_scene(cfg, 77, o);
   ASSERT_EQ(clear.cameras[1].image_rgb.size(), 480u * 270u * 3u);
-  EXPECT_GT(mean(clear.cameras[1]), 2.0 * mean(night.cameras[1]));
+  for (int k = 0; k < 3; ++k) EXPECT_GT(median(clear.cameras[k]), 2.0 * median(night.cameras[k])) << k;
   // Clear sky: the top row of f0 is blue-ish.
   const auto& im = clear.cameras[1].image_rgb;
   EXPECT_GT(im[2], im[0]);
