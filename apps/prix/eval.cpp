@@ -44,6 +44,23 @@ AgentFn make_agent(const std::string& name, bool cases_mode) {
   };
 }
 
+// Invalid scenes are left out of the means (never scored as zero) and listed in scenes.csv. With a
+// trajectories file they mean bad input (missing token, NaN, wrong shape): fail loudly.
+int report_invalid(const std::vector<SceneResult>& res, const std::string& agent) {
+  int bad = 0;
+  const SceneResult* first = nullptr;
+  for (auto& r : res)
+    if (!r.valid) {
+      ++bad;
+      if (!first) first = &r;
+    }
+  if (!bad) return 0;
+  std::fprintf(stderr, "prix eval: %d scene(s) invalid (left out of the means, reasons in scenes.csv); first: %s\n", bad,
+               first->error.c_str());
+  bool file_agent = !agent.empty() && agent != "case" && agent != "expert" && agent != "constant-velocity" && agent != "pdm-closed";
+  return file_agent ? 1 : 0;
+}
+
 prix::app::Verb v("eval", "score agents with PDMS / EPDMS / nuScenes", [](CLI::App& sub) {
   auto o = std::make_shared<Opts>();
   sub.add_option("--cases", o->cases, "folder (or file) of golden cases: navsim-case/1 or nuscenes-plan-case/1");
@@ -105,6 +122,7 @@ prix::app::Verb v("eval", "score agents with PDMS / EPDMS / nuScenes", [](CLI::A
           if (r.valid) s += r.row.score, ++n;
         std::printf("%s: %d/%zu valid cases, mean score %.6f -> %s\n", opt.version == ScorerVersion::V2_2 ? "epdms" : "pdms", n,
                     res.size(), n ? s / n : 0.0, o->out.c_str());
+        return report_invalid(res, o->agent);
       }
       return 0;
     }
@@ -132,7 +150,7 @@ prix::app::Verb v("eval", "score agents with PDMS / EPDMS / nuScenes", [](CLI::A
       if (r.valid) s += r.row.score, ++n;
     std::printf("%d/%zu valid scenes, mean score %.4f (%.2f on 0-100) -> %s\n", n, res.size(), n ? s / n : 0.0,
                 n ? 100 * s / n : 0.0, o->out.c_str());
-    return 0;
+    return report_invalid(res, o->agent);
   });
 });
 }  // namespace
