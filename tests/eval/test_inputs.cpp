@@ -120,3 +120,30 @@ TEST(Cli, EvalCasesWritesReport) {
   EXPECT_NE(std::system(bad.c_str()), 0);
   fs::remove_all(out);
 }
+
+TEST(Runner, ThreadsDoNotChangeResultsAndEpdmsRunsOnCases) {
+  std::vector<NavsimCase> cases;
+  for (const char* f : {"01_straight_good", "03_stopped_car_ahead", "12_intersection_right_turn", "18_carpark_entry"})
+    for (auto& c : read_navsim_cases(std::string(PRIX_SHARED_DIR) + "/golden/navsim-v1.1/" + f + ".json"))
+      cases.push_back(c);
+  AgentFn agent = [](const scene::Scene& s, const SceneScorer&) { return s.trajectory; };
+  for (auto v : {ScorerVersion::V1_1, ScorerVersion::V2_2}) {
+    RunOptions o1, o2;
+    o1.progress = o2.progress = false;
+    o1.version = o2.version = v;
+    o2.threads = 3;
+    auto a = score_scenes(cases.size(), [&](size_t i) { return cases[i].scene; }, agent, o1);
+    auto b = score_scenes(cases.size(), [&](size_t i) { return cases[i].scene; }, agent, o2);
+    for (size_t i = 0; i < a.size(); ++i) {
+      ASSERT_TRUE(a[i].valid) << a[i].error;
+      EXPECT_EQ(a[i].row.score, b[i].row.score) << a[i].name;
+      EXPECT_EQ(a[i].simulated.back().x, b[i].simulated.back().x);
+      EXPECT_GE(a[i].row.score, 0.0);
+      EXPECT_LE(a[i].row.score, 1.0);
+    }
+    if (v == ScorerVersion::V2_2) {
+      EXPECT_EQ(a[1].row.nc, 0.0);   // the stopped car is hit in v2 too
+      EXPECT_EQ(a[0].row.tlc, 1.0);  // no traffic lights in the case
+    }
+  }
+}
