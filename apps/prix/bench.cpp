@@ -3,6 +3,7 @@
 
 #include "common.h"
 #include "prix/infer/benchmark.h"
+#include "prix/train/train_bench.h"
 #include "prix/torchutil/runtime.h"
 #include "verb.h"
 
@@ -10,7 +11,7 @@ namespace {
 struct Opts {
   std::string model = "prix", weights, precision = "fp32", device = "cpu";
   int threads = 0, batch = 1, iters = 20, warmup = 3;
-  bool json = false, profile = false, faithful = false;
+  bool json = false, profile = false, faithful = false, train = false;
 };
 prix::app::Verb v("bench", "benchmark the planner runtime (latency, FPS, GFLOPs, peak)", [](CLI::App& sub) {
   auto o = std::make_shared<Opts>();
@@ -25,6 +26,7 @@ prix::app::Verb v("bench", "benchmark the planner runtime (latency, FPS, GFLOPs,
   sub.add_flag("--faithful", o->faithful, "time the plain eval-mode model (every runtime optimisation off)");
   sub.add_flag("--profile", o->profile, "also time the stages separately");
   sub.add_flag("--json", o->json, "print one JSON object");
+  sub.add_flag("--train", o->train, "time training steps instead (forward + losses + backward + AdamW, random in-memory batches)");
   return std::function<int()>([o]() -> int {
     using namespace prix;
     infer::PlannerOptions po = o->faithful ? infer::PlannerOptions::faithful() : infer::PlannerOptions();
@@ -33,6 +35,18 @@ prix::app::Verb v("bench", "benchmark the planner runtime (latency, FPS, GFLOPs,
     po.device = o->device;
     if (o->faithful) po.aux_heads = false;
     seed_everything(0);
+    if (o->train) {
+      set_threads(o->threads);
+      auto m = app::make_model(o->model, o->weights, nullptr);
+      auto r = train::benchmark_train_step(m, o->batch, o->iters, o->warmup);
+      if (o->json)
+        std::printf("{\"model\": \"%s\", \"mode\": \"train\", \"batch\": %d, \"threads\": %d, \"step_ms\": {\"min\": %.3f, \"p50\": %.3f}, \"samples_per_s\": %.3f}\n",
+                    m->config().name.c_str(), r.batch, torch::get_num_threads(), r.min_ms, r.p50_ms, r.samples_per_s);
+      else
+        std::printf("train step of %s, batch %d, %d threads: min %.1f ms, p50 %.1f ms, %.2f samples/s (random in-memory batches, no data loading)\n",
+                    m->config().name.c_str(), r.batch, torch::get_num_threads(), r.min_ms, r.p50_ms, r.samples_per_s);
+      return 0;
+    }
     infer::Planner planner(app::make_model(o->model, o->weights, nullptr), po);
     auto r = infer::run_benchmark(planner, o->batch, o->iters, o->warmup, o->profile);
     if (o->json) {

@@ -1,4 +1,7 @@
+#include <unistd.h>
+
 #include <algorithm>
+#include <cstdlib>
 #include <cstdio>
 #include <exception>
 
@@ -13,6 +16,14 @@ std::vector<VerbInfo>& verbs() {
 }  // namespace prix::app
 
 int main(int argc, char** argv) {
+  // libgomp reads OMP_WAIT_POLICY when it loads, before main(). Its default (spin) makes every
+  // parallel region crawl when the cores are shared (data-loader threads, other processes):
+  // measured 10x slower training steps on 2 busy cores. Re-exec once with the passive policy
+  // unless the user chose one.
+  if (!std::getenv("OMP_WAIT_POLICY")) {
+    ::setenv("OMP_WAIT_POLICY", "PASSIVE", 1);
+    ::execv("/proc/self/exe", argv);  // only returns on failure: then carry on as we are
+  }
   using namespace prix::app;
   CLI::App app{"prix: the PRIX camera-only driving planner (C++/LibTorch)"};
   app.require_subcommand(1);

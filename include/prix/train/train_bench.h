@@ -1,0 +1,17 @@
+// Training-step throughput (forward + losses + backward + AdamW step) on in-memory random
+// batches: the `prix bench --train` figure. Data loading is not included (see --data-rate).
+#pragma once
+#include <string>
+
+#include "prix/model/prix_model.h"
+
+namespace prix::train {
+
+struct TrainBenchResult {
+  double min_ms = 0, p50_ms = 0, samples_per_s = 0;
+  int batch = 0, iters = 0;
+};
+
+TrainBenchResult benchmark_train_step(model::PrixModel& m, int batch, int iters, int warmup);
+
+}  // namespace prix::train
