@@ -472,3 +472,32 @@ TEST(RulesV2, OneStageEcPairsConsecutiveScenesOfALog) {
   EXPECT_DOUBLE_EQ(r[2].row.score, (5.0 + 5.0 + 2.0 + 2.0 + 0.0) / 16.0);
   EXPECT_DOUBLE_EQ(r[1].row.score, 1.0);
 }
+
+TEST(PdmClosed, StopsForRedLightOnRoute) {
+  // Ego 40 m before a red connector at 10 m/s (limit 10): the red-light polygon is PDM-Closed's
+  // lead obstacle (distance from the ego footprint, min gap 1 m), so its 5 s plan ends with the
+  // front bumper short of x = 0, i.e. rear axle < -4.049, and v2 TLC of that plan is 1.
+  auto s = red_light_world();
+  s.ego[0].rear_axle = {-40, -1.85, 0};
+  SceneScorer sc(s, ScorerVersion::V2_2);
+  const auto& traj = sc.cache().pdm_closed;
+  ASSERT_EQ(traj.size(), 51u);
+  EXPECT_LT(traj.back().x, -4.049);
+  EXPECT_GT(traj.back().x, -20.0);
+  auto r = sc.score({{5, 0, 0}, {10, 0, 0}, {15, 0, 0}, {20, 0, 0}, {25, 0, 0}, {30, 0, 0}, {35, 0, 0}, {40, 0, 0}}, 0.5);
+  EXPECT_EQ(r.pdm_row.tlc, 1.0);
+  EXPECT_EQ(r.row.tlc, 0.0);  // the agent drives through the red connector
+  EXPECT_GT(r.row.tlc_step, 0);
+  EXPECT_EQ(sc.pdm_closed().corrected_route_roadblock_ids, (std::vector<std::string>{"100", "300", "110"}));
+}
+
+TEST(PdmClosed, RouteCorrectionPrependsOffRouteStart) {
+  // The ego stands in roadblock 100 but the route starts at 110: the backward search from 110
+  // reaches 100 through connector 300, which are prepended.
+  auto s = red_light_world();
+  s.route_roadblock_ids = {"110"};
+  s.traffic_lights.clear();
+  s.ego[0].rear_axle = {-30, -1.85, 0};
+  auto route = correct_route(s);
+  EXPECT_EQ(route, (std::vector<std::string>{"100", "300", "110"}));
+}
