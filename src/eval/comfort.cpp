@@ -1,5 +1,7 @@
 #include <algorithm>
+#include <array>
 #include <cmath>
+#include <map>
 
 #include "prix/core/error.h"
 #include "prix/eval/scorer.h"
@@ -83,43 +85,55 @@ std::vector<double> fit_weights(const std::vector<double>& u, int p, int d, doub
 }
 }  // namespace
 
+namespace {
+// Filter weights depend only on (n, W, p, d): interior row, then the h leading and h trailing
+// edge rows. Cached per thread (the scorer calls the same handful of filters every time).
+struct SgWeights {
+  std::vector<double> interior;
+  std::vector<std::vector<double>> head, tail;
+};
+const SgWeights& sg_weights(int n, int W, int p, int d) {
+  thread_local std::map<std::array<int, 4>, SgWeights> cache;
+  std::array<int, 4> key{n, W, p, d};
+  auto it = cache.find(key);
+  if (it != cache.end()) return it->second;
+  SgWeights w;
+  const int h = W / 2;
+  std::vector<double> u(W);
+  double c = (W % 2 == 1) ? h : h - 0.5;
+  for (int j = 0; j < W; ++j) u[j] = j - c;
+  w.interior = fit_weights(u, p, d, 0.0);
+  double ce = (W - 1) / 2.0;
+  for (int j = 0; j < W; ++j) u[j] = j - ce;
+  for (int i = 0; i < h; ++i) w.head.push_back(fit_weights(u, p, d, i - ce));
+  for (int i = n - h; i < n; ++i) w.tail.push_back(fit_weights(u, p, d, (i - (n - W)) - ce));
+  return cache.emplace(key, std::move(w)).first->second;
+}
+}  // namespace
+
 std::vector<double> savgol(const std::vector<double>& y, int window, int p, int d, double delta) {
   const int n = static_cast<int>(y.size());
   const int W = std::min(window, n);
   if (p >= W) throw Error("savgol: polyorder must be less than window");
   const int h = W / 2;
   const double scale = std::pow(delta, d);
+  const SgWeights& w = sg_weights(n, W, p, d);
   std::vector<double> out(n, 0.0);
-  // Interior.
-  {
-    std::vector<double> u(W);
-    double c = (W % 2 == 1) ? h : h - 0.5;
-    for (int j = 0; j < W; ++j) u[j] = j - c;
-    std::vector<double> w = fit_weights(u, p, d, 0.0);
-    int start_off = (W % 2 == 1) ? -h : -h + 1;
-    for (int i = h; i <= n - h - 1; ++i) {
-      double s = 0.0;
-      for (int j = 0; j < W; ++j) s += w[j] * y[i + start_off + j];
-      out[i] = s / scale;
-    }
+  const int start_off = (W % 2 == 1) ? -h : -h + 1;
+  for (int i = h; i <= n - h - 1; ++i) {
+    double s = 0.0;
+    for (int j = 0; j < W; ++j) s += w.interior[j] * y[i + start_off + j];
+    out[i] = s / scale;
   }
-  // Edges: one fit to the first / last W samples, evaluated at the true positions.
-  {
-    std::vector<double> u(W);
-    double c = (W - 1) / 2.0;
-    for (int j = 0; j < W; ++j) u[j] = j - c;
-    for (int i = 0; i < h; ++i) {
-      std::vector<double> w = fit_weights(u, p, d, i - c);
-      double s = 0.0;
-      for (int j = 0; j < W; ++j) s += w[j] * y[j];
-      out[i] = s / scale;
-    }
-    for (int i = n - h; i < n; ++i) {
-      std::vector<double> w = fit_weights(u, p, d, (i - (n - W)) - c);
-      double s = 0.0;
-      for (int j = 0; j < W; ++j) s += w[j] * y[n - W + j];
-      out[i] = s / scale;
-    }
+  for (int i = 0; i < h; ++i) {
+    double s = 0.0;
+    for (int j = 0; j < W; ++j) s += w.head[i][j] * y[j];
+    out[i] = s / scale;
+  }
+  for (int i = n - h; i < n; ++i) {
+    double s = 0.0;
+    for (int j = 0; j < W; ++j) s += w.tail[i - (n - h)][j] * y[n - W + j];
+    out[i] = s / scale;
   }
   return out;
 }

@@ -61,21 +61,29 @@ void fit_profiles(const std::vector<TimedPose>& ref, std::vector<double>& vel, s
     dh[i] = geom::wrap_angle(ref[i + 1].heading - ref[i].heading);
     h[i] = ref[i].heading;
   }
-  // Velocity fit. Row (i, c) of A: c*dt in col 0, c*dt^2 in cols 1..i (c = cos h_i or sin h_i).
+  // Velocity fit. Row pair i of A holds c*dt in column 0 and c*dt^2 in columns 1..i
+  // (c = cos h_i for dx, sin h_i for dy), so (A^T A)[a][b] and (A^T y)[a] are suffix sums over
+  // i >= max(a, b) of the per-row products: O(M^2) instead of O(M^3).
   std::vector<double> AtA(n * n, 0.0), Aty(n, 0.0);
-  std::vector<double> row(n);
-  for (int i = 0; i < M; ++i) {
-    for (int comp = 0; comp < 2; ++comp) {
-      double c = comp == 0 ? std::cos(h[i]) : std::sin(h[i]);
-      double yv = comp == 0 ? dx[i] : dy[i];
-      std::fill(row.begin(), row.end(), 0.0);
-      row[0] = dt * c;
-      for (int j = 1; j <= i; ++j) row[j] = dt * dt * c;
-      int last = std::max(0, i);
-      for (int a = 0; a <= last; ++a) {
-        Aty[a] += row[a] * yv;
-        for (int b = 0; b <= last; ++b) AtA[a * n + b] += row[a] * row[b];
-      }
+  {
+    std::vector<double> w(M), q(M);  // w_i = cos^2 + sin^2, q_i = cos*dx + sin*dy
+    for (int i = 0; i < M; ++i) {
+      double c = std::cos(h[i]), sn = std::sin(h[i]);
+      w[i] = c * c + sn * sn;
+      q[i] = c * dx[i] + sn * dy[i];
+    }
+    std::vector<double> W(M + 1, 0.0), Qs(M + 1, 0.0);
+    for (int i = M - 1; i >= 0; --i) {
+      W[i] = W[i + 1] + w[i];
+      Qs[i] = Qs[i + 1] + q[i];
+    }
+    const double d1 = dt, d2 = dt * dt;
+    AtA[0] = d1 * d1 * W[0];
+    Aty[0] = d1 * Qs[0];
+    for (int a = 1; a < n; ++a) {
+      AtA[a] = AtA[a * n] = d1 * d2 * W[a];
+      Aty[a] = d2 * Qs[a];
+      for (int b2 = a; b2 < n; ++b2) AtA[a * n + b2] = AtA[b2 * n + a] = d2 * d2 * W[b2];
     }
   }
   // "Jerk" penalty lambda * R^T R. batch_lqr_utils builds its banded difference matrix with two
@@ -101,15 +109,21 @@ void fit_profiles(const std::vector<TimedPose>& ref, std::vector<double>& vel, s
       vel[i] = Aty[0] + run;
     }
   }
-  // Curvature fit. Row i: v_i*dt in col 0, v_i*dt^2 in cols 1..i.
+  // Curvature fit. Row i: v_i*dt in column 0 and v_i*dt^2 in columns 1..i (suffix sums again).
   std::vector<double> BtB(n * n, 0.0), Bty(n, 0.0);
-  for (int i = 0; i < M; ++i) {
-    std::fill(row.begin(), row.end(), 0.0);
-    row[0] = dt * vel[i];
-    for (int j = 1; j <= i; ++j) row[j] = dt * dt * vel[i];
-    for (int a = 0; a <= i; ++a) {
-      Bty[a] += row[a] * dh[i];
-      for (int b = 0; b <= i; ++b) BtB[a * n + b] += row[a] * row[b];
+  {
+    std::vector<double> V(M + 1, 0.0), Y(M + 1, 0.0);
+    for (int i = M - 1; i >= 0; --i) {
+      V[i] = V[i + 1] + vel[i] * vel[i];
+      Y[i] = Y[i + 1] + vel[i] * dh[i];
+    }
+    const double d1 = dt, d2 = dt * dt;
+    BtB[0] = d1 * d1 * V[0];
+    Bty[0] = d1 * Y[0];
+    for (int a = 1; a < n; ++a) {
+      BtB[a] = BtB[a * n] = d1 * d2 * V[a];
+      Bty[a] = d2 * Y[a];
+      for (int b2 = a; b2 < n; ++b2) BtB[a * n + b2] = BtB[b2 * n + a] = d2 * d2 * V[b2];
     }
   }
   BtB[0] += 1e-10;
