@@ -27,3 +27,5 @@ splits:
   val_fraction: 0.1
   test_fraction: 0.1
 max_attempts: 30
+# Agent track frames: 2 (one per ego frame, as NAVSIM logs) or 10 (every simulation step).
+agents_hz: 2

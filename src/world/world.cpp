@@ -71,6 +71,8 @@ WorldConfig world_config_from(ConfigReader& r) {
     sp.finish();
   }
   r.get("max_attempts", c.max_attempts, 1, 1000);
+  r.get("agents_hz", c.agents_hz, 2, 10);
+  if (c.agents_hz != 2 && c.agents_hz != 10) throw ConfigError(r.source(), r.field("agents_hz"), "must be 2 or 10");
   r.finish();
   return c;
 }
@@ -92,7 +94,7 @@ std::string world_config_yaml(const WorldConfig& c) {
   std::snprintf(buf, sizeof buf, "%g", c.val_fraction);
   o << "splits:\n  val_fraction: " << buf << "\n";
   std::snprintf(buf, sizeof buf, "%g", c.test_fraction);
-  o << "  test_fraction: " << buf << "\nmax_attempts: " << c.max_attempts << "\n";
+  o << "  test_fraction: " << buf << "\nmax_attempts: " << c.max_attempts << "\nagents_hz: " << c.agents_hz << "\n";
   return o.str();
 }
 
@@ -665,7 +667,27 @@ scene::Scene generate_scene(const WorldConfig& cfg, uint64_t seed, const Generat
     s.weather = weather;
     s.current_index = 3;
     s.frame_interval_s = 0.5;
-    s.agent_rate_hz = 2.0;
+    s.agent_rate_hz = cfg.agents_hz;
+    const int agent_step = cfg.agents_hz == 10 ? 1 : 5;
+    for (int k = 0; k <= kSteps; k += agent_step) {
+      const StepRecord& sr = rec[k];
+      scene::AgentFrame f;
+      f.t_s = (k - 15) / 10.0;
+      for (size_t j = 1; j < su.actors.size(); ++j) {
+        const Actor& a = su.actors[j];
+        const Pose2& c = sr.center[j];
+        if (std::hypot(c.x - sr.ego_rear.x, c.y - sr.ego_rear.y) > 100) continue;
+        scene::Agent ag;
+        ag.token = a.token;
+        ag.type = a.type;
+        ag.box = {c, a.length, a.width};
+        ag.height = a.height;
+        ag.vx = scene::is_static_type(a.type) ? 0.0 : sr.vx[j];
+        ag.vy = scene::is_static_type(a.type) ? 0.0 : sr.vy[j];
+        f.agents.push_back(ag);
+      }
+      s.agent_frames.push_back(std::move(f));
+    }
     s.map = su.net.map;
     s.map.name = "prixworld";
     const int64_t t_base = 1600000000000000LL + (int64_t)(seed % 100000000ULL) * 1000;
@@ -678,22 +700,6 @@ scene::Scene generate_scene(const WorldConfig& cfg, uint64_t seed, const Generat
       e.ax = (double)(float)sr.ego_a, e.ay = (double)(float)(sr.ego_v * sr.ego_v * sr.ego_kappa);
       e.time_us = t_base + (int64_t)i * 500000;
       s.ego.push_back(e);
-      scene::AgentFrame f;
-      f.t_s = (i - 3) * 0.5;
-      for (size_t k = 1; k < su.actors.size(); ++k) {
-        const Actor& a = su.actors[k];
-        const Pose2& c = sr.center[k];
-        if (std::hypot(c.x - sr.ego_rear.x, c.y - sr.ego_rear.y) > 100) continue;
-        scene::Agent ag;
-        ag.token = a.token;
-        ag.type = a.type;
-        ag.box = {c, a.length, a.width};
-        ag.height = a.height;
-        ag.vx = scene::is_static_type(a.type) ? 0.0 : sr.vx[k];
-        ag.vy = scene::is_static_type(a.type) ? 0.0 : sr.vy[k];
-        f.agents.push_back(ag);
-      }
-      s.agent_frames.push_back(std::move(f));
       std::vector<scene::TrafficLight> tl;
       for (auto& [id, ph] : su.net.phase) tl.push_back({id, su.lights.red(ph, (i - 3) * 0.5)});
       s.traffic_lights.push_back(std::move(tl));

@@ -194,3 +194,25 @@ TEST(Config, DefaultFileLoadsAndUnknownKeysFail) {
   o.scenario = "nope";
   EXPECT_THROW(generate_scene(c, 1, o), Error);
 }
+
+TEST(World, TenHzAgentTracksMatchTwoHz) {
+  WorldConfig c2, c10;
+  c10.agents_hz = 10;
+  GenerateOptions o;
+  o.render = false;
+  scene::Scene a = generate_scene(c2, 99, o), b = generate_scene(c10, 99, o);
+  ASSERT_EQ(a.agent_frames.size(), 14u);
+  ASSERT_EQ(b.agent_frames.size(), 66u);
+  EXPECT_DOUBLE_EQ(b.agent_rate_hz, 10.0);
+  for (double t : {-1.5, 0.0, 2.5, 5.0}) {
+    const auto* fa = a.agents_at(t);
+    const auto* fb = b.agents_at(t);
+    ASSERT_TRUE(fa && fb);
+    ASSERT_EQ(fa->agents.size(), fb->agents.size());
+    for (size_t i = 0; i < fa->agents.size(); ++i) EXPECT_EQ(fa->agents[i].box.center.x, fb->agents[i].box.center.x);
+  }
+  // Everything but the agent frames is the same scene.
+  a.agent_frames.clear(), b.agent_frames.clear();
+  b.agent_rate_hz = 2.0;
+  EXPECT_EQ(scene::scene_to_json(a), scene::scene_to_json(b));
+}

@@ -19,6 +19,7 @@ struct WorldConfig {
   int jpeg_quality = 90;
   double val_fraction = 0.1, test_fraction = 0.1;
   int max_attempts = 30;  // rejection sampling of scenes whose expert run fails validation
+  int agents_hz = 2;      // agent track frames: 2 (one per ego frame, NAVSIM) or 10 (every sim step)
   bool render = true;
   WorldConfig();
 };
