@@ -7,6 +7,7 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "prix/geom/polygon.h"
 #include "prix/geom/polyline.h"
 #include "prix/geom/se2.h"
 
@@ -595,7 +596,12 @@ void render_cameras(scene::Scene& s, const Net& net, const std::string& weather,
       if (std::hypot(b.center.x, b.center.y) > R) continue;
       const double sp = std::hypot(a.vx, a.vy);
       auto it = prev_speed.find(a.token);
-      const bool braking = (it != prev_speed.end() && it->second - sp > 0.4) || (sp < 0.2 && it != prev_speed.end() && !scene::is_static_type(a.type) && it->second < 0.2 && (hash_str(a.token) % 3 != 0));
+      bool parked = false;
+      for (auto& cp : m.carparks)
+        if (geom::ring_contains_point(cp.polygon, {a.box.center.x, a.box.center.y})) parked = true;
+      const bool braking = !parked && ((it != prev_speed.end() && it->second - sp > 0.4) ||
+                                       (sp < 0.2 && it != prev_speed.end() && !scene::is_static_type(a.type) &&
+                                        it->second < 0.2 && (hash_str(a.token) % 3 != 0)));
       objs.push_back(make_agent(a, b, braking, cx));
     }
   for (size_t i = 0; i < s.cameras.size(); ++i) {
