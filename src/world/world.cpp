@@ -270,7 +270,7 @@ void road_background(Setup& su, Rng& r, const RoadScn& rs, int ego_lane, int avo
   for (int n = r.i(0, 5); n > 0; --n) {
     const bool right = r.p(0.5);
     if ((right && !rd.opts.walk_right) || (!right && !rd.opts.walk_left)) continue;
-    const double lat = right ? -(rd.right_w + rd.opts.walk_w * r.u(0.3, 0.7)) : (rd.left_w + rd.opts.walk_w * r.u(0.3, 0.7));
+    const double lat = right ? -(rd.right_w + rd.opts.walk_w * r.u(0.5, 0.85)) : (rd.left_w + rd.opts.walk_w * r.u(0.5, 0.85));
     const double s = r.u(90, 220);
     const bool fwd = r.p(0.5);
     Polyline line = lane_offset_line(ref, fwd ? s : s - 30, fwd ? s + 30 : s, lat);
@@ -536,7 +536,7 @@ void scn_junction(Setup& su, Rng& r, const std::string& kind) {
     const Road& ra = j.arms[a];
     const Path ref = path_from_line(ra.ref);
     const bool right = r.p(0.5);
-    const double lat = right ? -(ra.right_w + 1.5) : (ra.left_w + 1.5);
+    const double lat = right ? -(ra.right_w + 2.0) : (ra.left_w + 2.0);
     const double s = r.u(15, 60);
     Polyline line = lane_offset_line(ref, s, s + 30, lat);
     if (r.p(0.5)) line = geom::reversed(line);
