@@ -17,6 +17,7 @@ TrainConfig TrainConfig::from_reader(ConfigReader& r) {
   r.get("log_every_steps", c.log_every_steps, 1, imax);
   r.get("max_steps_per_epoch", c.max_steps_per_epoch, 0, imax);
   r.get("mixed_precision", c.mixed_precision);
+  r.get("diffusion_t_max", c.diffusion_t_max, 1, 1000);
   r.get("anchors", c.anchors);
   {
     ConfigReader o = r.child("optimizer");
@@ -107,6 +108,7 @@ std::string TrainConfig::to_yaml() const {
   e << YAML::Key << "log_every_steps" << YAML::Value << log_every_steps;
   e << YAML::Key << "max_steps_per_epoch" << YAML::Value << max_steps_per_epoch;
   e << YAML::Key << "mixed_precision" << YAML::Value << mixed_precision;
+  e << YAML::Key << "diffusion_t_max" << YAML::Value << diffusion_t_max;
   e << YAML::Key << "anchors" << YAML::Value << anchors;
   e << YAML::Key << "optimizer" << YAML::Value << YAML::BeginMap;
   e << YAML::Key << "lr" << YAML::Value << optim.lr;

@@ -126,7 +126,10 @@ TrainRunResult run_training(const TrainRunOptions& opt) {
   hooks.compute = [&](const std::vector<size_t>& idx) {
     auto b = loader.get(idx);
     m->train();
-    auto out = m->forward(b.camera, b.status);
+    model::ForwardOptions fo;
+    if (tcfg.diffusion_t_max != 50 && m->diffusion_head)
+      fo.timesteps = torch::randint(0, tcfg.diffusion_t_max, {(int64_t)idx.size()}, torch::kLong);
+    auto out = m->forward(b.camera, b.status, fo);
     return compute_losses(out, b.targets, anchors, tcfg.loss);
   };
   hooks.end_of_epoch = [&](int epoch) {

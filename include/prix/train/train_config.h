@@ -35,6 +35,9 @@ struct TrainConfig {
   int log_every_steps = 10;
   int max_steps_per_epoch = 0;  // 0 = the whole split
   bool mixed_precision = false;  // autocast where the device supports it (CUDA)
+  // Diffusion training noise level: t ~ U{0, ..., diffusion_t_max - 1}. The official head
+  // truncates at 50; a smaller value trains on less noisy anchors (a CPU-budget option).
+  int diffusion_t_max = 50;
   std::string anchors;           // anchors.safetensors for plan_anchor ("" = keep the model's)
   OptimConfig optim;
   ScheduleConfig schedule;
