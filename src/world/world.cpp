@@ -527,6 +527,20 @@ void scn_junction(Setup& su, Rng& r, const std::string& kind) {
       }
     }
   }
+  // Pedestrians crossing the exit arm's crosswalk while the ego turns: it has to yield.
+  if ((kind == "turn_left" || kind == "turn_right") && r.p(0.35)) {
+    const int ex = turn;
+    const Road& re = j.arms[ex];
+    const double h = j.heading[ex];
+    const Vec2 u{std::cos(h), std::sin(h)}, n{-std::sin(h), std::cos(h)};
+    const bool from_right = r.p(0.5);
+    for (int i = r.i(1, 2); i > 0; --i) {
+      const double along = j.mouth - r.u(2.2, 3.3);
+      const Vec2 a = j.center + along * u + (-(re.right_w + 1.5)) * n;
+      const Vec2 b = j.center + along * u + (re.left_w + 1.5) * n;
+      add_ped(su, r, from_right ? Polyline{a, b} : Polyline{b, a}, r.u(1.0, 1.5), r.u(-1.5, 1.5));
+    }
+  }
   // Follower behind the ego.
   if (r.p(0.35) && s_e > 30) add_car(su, r, ep, s_e - r.u(10, 20), v_e, jo.speed_mps);
   // Pedestrians on walkways, not crossing.
