@@ -151,6 +151,8 @@ void add_roadside(Net& net, const Polyline& ref, double side_offset, int side, d
 }
 }  // namespace
 
+constexpr double kShoulder = 0.5;
+
 Road add_road(Net& net, const Polyline& ref_in, const RoadOpts& o, Rng& rng, bool roadside) {
   Road r;
   r.ref = ref_in;
@@ -185,14 +187,15 @@ Road add_road(Net& net, const Polyline& ref_in, const RoadOpts& o, Rng& rng, boo
       rb.lane_ids.push_back(l.id);
       m.lanes.push_back(std::move(l));
     }
-    Polyline inner = geom::offset(ref, 0), outer = geom::offset(ref, -dir * n * w);
+    // The roadblock reaches 0.5 m past the outer lane edge (gutter / shoulder up to the kerb).
+    Polyline inner = geom::offset(ref, 0), outer = geom::offset(ref, -dir * (n * w + kShoulder));
     rb.polygon = join_ring(inner, outer);
     m.roadblocks.push_back(std::move(rb));
   };
   add_lanes(o.nf, +1, r.fwd, r.rb_fwd);
   add_lanes(o.nb, -1, r.bwd, r.rb_bwd);
   const double L = geom::length(ref);
-  r.right_w = o.nf * w, r.left_w = o.nb * w;
+  r.right_w = o.nf * w + (o.nf > 0 ? kShoulder : 0.0), r.left_w = o.nb * w + (o.nb > 0 ? kShoulder : 0.0);
   if (o.parking_right) {
     m.carparks.push_back({net.new_id("carpark"), strip(ref, 0, L, -r.right_w, -r.right_w - 2.4)});
     r.right_w += 2.4;
@@ -208,8 +211,8 @@ Road add_road(Net& net, const Polyline& ref_in, const RoadOpts& o, Rng& rng, boo
   }
   for (int k = 1; k < o.nf; ++k) m.markings.push_back({geom::offset(ref, -k * w), true, false, 0.12});
   for (int k = 1; k < o.nb; ++k) m.markings.push_back({geom::offset(ref, k * w), true, false, 0.12});
-  m.markings.push_back({geom::offset(ref, -(o.nf * w - 0.2)), false, false, 0.15});
-  m.markings.push_back({geom::offset(ref, o.nb * w - 0.2), false, false, 0.15});
+  m.markings.push_back({geom::offset(ref, -(o.nf * w + 0.1)), false, false, 0.15});
+  m.markings.push_back({geom::offset(ref, o.nb * w + 0.1), false, false, 0.15});
   if (o.walk_right) {
     m.walkways.push_back({net.new_id("walkway"), strip(ref, 0, L, -r.right_w, -r.right_w - o.walk_w)});
     net.kerbs.push_back(geom::offset(ref, -r.right_w));

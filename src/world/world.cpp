@@ -251,7 +251,7 @@ void road_background(Setup& su, Rng& r, const RoadScn& rs, int ego_lane, int avo
     (void)cp;
   }
   if (rd.opts.parking_right || rd.opts.parking_left) {
-    const double lat = rd.opts.parking_right ? -(rd.opts.nf * rd.opts.lane_w + 1.2) : (rd.opts.nb * rd.opts.lane_w + 1.2);
+    const double lat = rd.opts.parking_right ? -(rd.opts.nf * rd.opts.lane_w + 0.5 + 1.2) : (rd.opts.nb * rd.opts.lane_w + 0.5 + 1.2);
     const Path ref = path_from_line(rd.ref);
     double s = r.u(40, 70);
     for (int n = r.i(2, 7); n > 0 && s < ref.length - 20; --n) {
@@ -336,13 +336,13 @@ void scn_road(Setup& su, Rng& r, const std::string& kind) {
       }
     }
   } else if (kind == "obstacle") {
-    const double D = r.u(45, 70);
+    const double D = r.u(55, 80);
     v_e = std::min(rs.limit * r.u(0.5, 0.9), 12.0);
     const double s_obs = s_e + 4.049 + D;
     if (lc_obstacle) {
       const int k2 = ego_lane > 0 ? ego_lane - 1 : ego_lane + 1;
       Path other = make_path(su.net, {rd.fwd[k2]});
-      const double len = std::max(25.0, 2.5 * v_e);
+      const double len = std::max(30.0, 3.5 * v_e);  // peak lateral acceleration ~1.7 m/s^2
       const double s_lc = s_obs - 14 - len - 4.049;
       epath = blend_paths(lane, other, s_lc, len);
       avoid_lane = k2, avoid_from = s_e - 40, avoid_to = s_obs + 60;
