@@ -6,6 +6,7 @@
 
 #include "prix/core/error.h"
 #include "prix/geom/polygon.h"
+#include "prix/geom/polyline.h"
 #include "prix/geom/se2.h"
 #include "prix/scene/scene_json.h"
 #include "prix/world/render.h"
@@ -89,12 +90,15 @@ TEST(Scenarios, KindsShowTheirBehaviour) {
               return s.ego.back().vx < 0.5 * s.current().vx + 0.3 || (s.current().vx < 0.5 && s.ego.back().vx > 1.0);
             }),
             0.8);
+  // Obstacles: over the scene the ego moves over by a lane (relative to the route centreline) or
+  // slows down hard behind the obstacle.
   EXPECT_GT(frac("obstacle", [](const scene::Scene& s) {
-              double m = 0;
-              for (auto& p : s.future_trajectory(8)) m = std::max(m, std::abs(p.y));
-              return m > 1.5 || s.ego.back().vx < 0.5 * s.current().vx;
+              auto lat = [&](const scene::EgoState& e) {
+                return geom::project(s.route_centerline, {e.rear_axle.x, e.rear_axle.y}).lateral;
+              };
+              return std::abs(lat(s.ego.back()) - lat(s.ego.front())) > 1.5 || s.ego.back().vx < 0.6 * s.ego.front().vx;
             }),
-            0.8);
+            0.85);
   EXPECT_GT(frac("pedestrian_crossing", [](const scene::Scene& s) {
               double vmin = 1e9;
               for (size_t k = 4; k < s.ego.size(); ++k) vmin = std::min(vmin, s.ego[k].vx);
