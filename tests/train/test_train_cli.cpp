@@ -1,0 +1,68 @@
+// `prix train` end to end on a small generated world: the run folder a user expects, weights
+// that `prix eval --agent checkpoint:` scores, and clear errors for bad recipes.
+#include <gtest/gtest.h>
+
+#include <array>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+
+namespace fs = std::filesystem;
+
+namespace {
+struct Out {
+  int code;
+  std::string text;
+};
+Out sh(const std::string& cmd) {
+  std::array<char, 4096> buf{};
+  std::string out;
+  FILE* p = popen((cmd + " 2>&1").c_str(), "r");
+  while (fgets(buf.data(), buf.size(), p)) out += buf.data();
+  return {WEXITSTATUS(pclose(p)), out};
+}
+}  // namespace
+
+TEST(TrainCli, TrainsScoresAndRejectsBadRecipes) {
+  const fs::path dir = fs::path(::testing::TempDir()) / "train_cli";
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  const std::string bin = PRIX_BINARY;
+  auto g = sh(bin + " world generate --no-progress --config " PRIX_SOURCE_DIR "/configs/world/default.yaml --scenes 30 --seed 2 --out " +
+              (dir / "world").string());
+  ASSERT_EQ(g.code, 0) << g.text;
+  auto a = sh(bin + " anchors --data " + (dir / "world").string() + " --split train --k 20 --seed 0 --out " + (dir / "a.safetensors").string());
+  ASSERT_EQ(a.code, 0) << a.text;
+  {
+    std::ofstream r(dir / "recipe.yaml");
+    r << "epochs: 2\nbatch_size: 4\nval_every_epochs: 2\nmax_steps_per_epoch: 2\nlog_every_steps: 1\nanchors: " << (dir / "a.safetensors").string()
+      << "\nschedule: {type: constant}\ndata: {num_workers: 1, feature_cache: " << (dir / "cache").string() << "}\n";
+  }
+  const std::string run = (dir / "run").string();
+  auto t = sh(bin + " train --model prix-tiny --train " + (dir / "recipe.yaml").string() + " --data " + (dir / "world").string() + " --out " + run +
+              " --seed 3 --threads 1");
+  ASSERT_EQ(t.code, 0) << t.text;
+  for (auto f : {"train_config.yaml", "model_config.yaml", "metrics.csv", "loss_curves.png", "validation.csv", "checkpoints/final.safetensors",
+                 "checkpoints/latest"})
+    EXPECT_TRUE(fs::exists(fs::path(run) / f)) << f;
+  // The effective recipe records the seed given on the command line.
+  std::ifstream eff(fs::path(run) / "train_config.yaml");
+  std::string all((std::istreambuf_iterator<char>(eff)), {});
+  EXPECT_NE(all.find("seed: 3"), std::string::npos) << all;
+  // The feature cache was filled (train + val scenes).
+  EXPECT_TRUE(fs::exists(dir / "cache"));
+  auto e = sh(bin + " eval --no-progress --data " + (dir / "world").string() + " --split val --metric pdms --agent checkpoint:" + run +
+              "/checkpoints/final.safetensors --out " + (dir / "report").string());
+  ASSERT_EQ(e.code, 0) << e.text;
+  EXPECT_TRUE(fs::exists(dir / "report" / "summary.json"));
+  // Bad recipe: an unknown key is one clear error line naming the file and the key.
+  {
+    std::ofstream r(dir / "bad.yaml");
+    r << "epochs: 2\nlearning_rate: 3\n";
+  }
+  auto b = sh(bin + " train --model prix-tiny --train " + (dir / "bad.yaml").string() + " --data " + (dir / "world").string() + " --out " +
+              (dir / "run2").string());
+  EXPECT_NE(b.code, 0);
+  EXPECT_NE(b.text.find("bad.yaml: learning_rate: unknown key"), std::string::npos) << b.text;
+  fs::remove_all(dir);
+}
