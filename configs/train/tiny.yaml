@@ -1,5 +1,11 @@
-# prix-tiny on a 2-core CPU in minutes (the demo). Same losses as the official recipe; a short
-# warm-up + cosine over the few epochs, gradient clipping for stability at small batch.
+# prix-tiny on a 2-core CPU in minutes (the demo). The official losses with two CPU-budget changes
+# (docs/training.md, "Why the official recipe does not learn in minutes"):
+#  * trajectory_cls_weight 200 (official 10): at initialisation the status and image reach the
+#    planner head ~100x attenuated; with the official weight, 1k steps leave the plan
+#    input-independent (mode classification stuck at its prior). A strong mode-classification
+#    signal makes the trunk carry the command, speed and scene to the head within minutes.
+#  * diffusion_t_max 8 (official 50): train on anchors noised no more than inference noises them
+#    (t = 8), which lowers the regression's noise floor from ~0.95 m to ~0.57 m.
 epochs: 12
 batch_size: 8
 seed: 0
@@ -8,6 +14,7 @@ checkpoint_every_epochs: 1
 log_every_steps: 5
 max_steps_per_epoch: 0
 mixed_precision: false
+diffusion_t_max: 8
 anchors: ""
 optimizer:
   lr: 1.0e-3
@@ -30,7 +37,7 @@ loss:
   agent_class_weight: 10.0
   agent_box_weight: 1.0
   bev_semantic_weight: 14.0
-  trajectory_cls_weight: 10.0
+  trajectory_cls_weight: 200.0
   trajectory_reg_weight: 8.0
   focal_gamma: 2.0
   focal_alpha: 0.25
