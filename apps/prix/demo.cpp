@@ -104,13 +104,13 @@ prix::app::Verb v("demo", "the whole story on the built-in synthetic world: gene
   sub.add_option("--out", o->out, "report directory")->capture_default_str();
   sub.add_option("--seed", o->seed, "seed of the world and of training")->capture_default_str();
   sub.add_option("--threads", o->threads, "threads (default: all cores)");
-  sub.add_option("--scenes", o->scenes, "world size (default 700; --quick 120)");
+  sub.add_option("--scenes", o->scenes, "world size (default 1000; --quick 120)");
   sub.add_option("--epochs", o->epochs, "prix-tiny epochs (default from configs/train/tiny.yaml; --quick 1)");
   sub.add_flag("--quick", o->quick, "2-minute smoke run (tiny world, 1 epoch): checks the pipeline, not the planner");
   return std::function<int()>([o]() -> int {
     const auto t0 = Clock::now();
     const int threads = set_threads(o->threads);
-    const int scenes = o->scenes > 0 ? o->scenes : (o->quick ? 120 : 700);
+    const int scenes = o->scenes > 0 ? o->scenes : (o->quick ? 120 : 1000);
     const std::string out = fs::absolute(o->out).string();
     make_dirs(out);
     log_info("demo: " + std::to_string(scenes) + " scenes, seed " + std::to_string(o->seed) + ", " + std::to_string(threads) +

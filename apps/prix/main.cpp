@@ -5,6 +5,10 @@
 #include <cstdio>
 #include <exception>
 
+#include <c10/util/Exception.h>
+
+#include <string>
+
 #include "prix/core/error.h"
 #include "verb.h"
 
@@ -43,6 +47,13 @@ int main(int argc, char** argv) {
   try {
     for (auto& [sub, run] : runs)
       if (sub->parsed()) return run();
+  } catch (const c10::Error& e) {
+    // LibTorch appends a C++ backtrace; the user gets the message alone, on one line.
+    std::string msg = e.what_without_backtrace();
+    for (auto& ch : msg)
+      if (ch == '\n') ch = ' ';
+    std::fprintf(stderr, "prix: error: %s\n", msg.c_str());
+    return 1;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "prix: error: %s\n", e.what());
     return 1;

@@ -50,6 +50,11 @@ double resnet_encoder_flops(const std::string& arch, int w, int H, int W) {
 
 FlopCount count_flops(const model::ModelConfig& c, int B, bool value_proj_per_frame, bool aux) {
   FlopCount fc;
+  if (c.architecture == "ego_status_mlp") {
+    const double h = c.ego_mlp_hidden;
+    fc.by_part["mlp"] = B * (linear(1, c.status_dim, h) + 2 * linear(1, h, h) + linear(1, h, 3.0 * c.num_poses));
+    return fc;
+  }
   const double E = c.d_model, K = c.num_anchors, T = c.num_poses, A = c.num_agents;
   const double gh = c.grid_h, gw = c.grid_w, G = gh * gw;
   const double h5 = c.tokens_h(), w5 = c.tokens_w(), T5 = h5 * w5;

@@ -47,7 +47,7 @@ void Planner::prepare() {
     throw Error("unknown precision '" + opts_.precision + "' (valid: fp32, fp16, bf16)");
   model_->eval();
   for (auto& p : model_->parameters()) p.set_requires_grad(false);
-  if (opts_.fold_batchnorm) model_->_backbone->encoder->fold_batchnorm();
+  if (opts_.fold_batchnorm && model_->_backbone) model_->_backbone->encoder->fold_batchnorm();
   model_->to(device_);
 }
 
