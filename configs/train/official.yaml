@@ -35,5 +35,5 @@ loss:
   focal_alpha: 0.25
 data:
   num_workers: 4
-  prefetch_batches: 2
+  prefetch_batches: 1
   feature_cache: ""

@@ -6,10 +6,10 @@
 #    signal makes the trunk carry the command, speed and scene to the head within minutes.
 #  * diffusion_t_max 8 (official 50): train on anchors noised no more than inference noises them
 #    (t = 8), which lowers the regression's noise floor from ~0.95 m to ~0.57 m.
-epochs: 12
+epochs: 9
 batch_size: 8
 seed: 0
-val_every_epochs: 4
+val_every_epochs: 3
 checkpoint_every_epochs: 1
 log_every_steps: 5
 max_steps_per_epoch: 0
@@ -43,5 +43,5 @@ loss:
   focal_alpha: 0.25
 data:
   num_workers: 2
-  prefetch_batches: 2
+  prefetch_batches: 1
   feature_cache: ""

@@ -78,7 +78,7 @@ TrainConfig TrainConfig::from_reader(ConfigReader& r) {
   {
     ConfigReader d = r.child("data");
     d.get("num_workers", c.data.num_workers, 0, 256);
-    d.get("prefetch_batches", c.data.prefetch_batches, 0, 1024);
+    d.get("prefetch_batches", c.data.prefetch_batches, 0, 1);  // the loader prefetches at most the next batch
     d.get("feature_cache", c.data.feature_cache);
     d.finish();
   }

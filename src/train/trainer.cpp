@@ -122,7 +122,9 @@ TrainRunResult run_training(const TrainRunOptions& opt) {
   lo.model_config_yaml = mcfg.to_yaml();
   TrainRunResult res;
   LoopHooks hooks;
-  hooks.prefetch = [&](const std::vector<size_t>& idx) { loader.prefetch(idx); };
+  if (tcfg.data.prefetch_batches > 0) hooks.prefetch = [&](const std::vector<size_t>& idx) { loader.prefetch(idx); };
+  if (tcfg.mixed_precision && dist->is_main())
+    log_warn("mixed_precision: not implemented yet (CUDA autocast); training in float32");
   hooks.compute = [&](const std::vector<size_t>& idx) {
     auto b = loader.get(idx);
     m->train();

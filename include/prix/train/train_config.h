@@ -22,7 +22,7 @@ namespace prix::train {
 
 struct DataLoaderConfig {
   int num_workers = 2;
-  int prefetch_batches = 2;
+  int prefetch_batches = 1;  // 0 = build each batch when needed, 1 = the next one in the background
   std::string feature_cache;  // "" = no cache
 };
 
