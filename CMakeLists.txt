@@ -89,6 +89,8 @@ add_executable(prix ${PRIX_APP_SRC})
 target_compile_options(prix PRIVATE ${PRIX_WARNINGS})
 target_link_libraries(prix PRIVATE prix_infer prix_train prix_eval prix_viz prix_world prix_data prix_model)
 target_precompile_headers(prix REUSE_FROM prix_torchutil)
+# Presets are found next to the binary's repo, in ./configs, or here (the source tree it was built from).
+target_compile_definitions(prix PRIVATE PRIX_SOURCE_CONFIGS="${PROJECT_SOURCE_DIR}/configs")
 if(CLI11_FOUND)
   target_link_libraries(prix PRIVATE CLI11::CLI11)
 endif()

@@ -27,6 +27,9 @@ std::string resolve_model_config(const std::string& arg) {
     roots.push_back(exe.parent_path().parent_path());  // build/prix -> repo root
     roots.push_back(exe.parent_path());
   }
+#ifdef PRIX_SOURCE_CONFIGS
+  roots.push_back(fs::path(PRIX_SOURCE_CONFIGS).parent_path());
+#endif
   for (auto& r : roots) {
     for (auto cand : {r / "configs" / "model" / (arg + ".yaml"), r / "configs" / "model" / arg})
       if (fs::exists(cand)) return cand.string();

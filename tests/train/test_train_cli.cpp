@@ -58,7 +58,7 @@ TEST(TrainCli, TrainsScoresAndRejectsBadRecipes) {
   // Bad recipe: an unknown key is one clear error line naming the file and the key.
   {
     std::ofstream r(dir / "bad.yaml");
-    r << "epochs: 2\nlearning_rate: 3\n";
+    r << "epochs: 10\nlearning_rate: 3\n";
   }
   auto b = sh(bin + " train --model prix-tiny --train " + (dir / "bad.yaml").string() + " --data " + (dir / "world").string() + " --out " +
               (dir / "run2").string());
