@@ -4,8 +4,10 @@
 #    planner head ~100x attenuated; with the official weight, 1k steps leave the plan
 #    input-independent (mode classification stuck at its prior). A strong mode-classification
 #    signal makes the trunk carry the command, speed and scene to the head within minutes.
-#  * diffusion_t_max 8 (official 50): train on anchors noised no more than inference noises them
-#    (t = 8), which lowers the regression's noise floor from ~0.95 m to ~0.57 m.
+#  * diffusion_t_max 11 (official 50): train on anchors noised about as much as inference noises
+#    them (t = 8, denoising steps labelled 10 and 0), which lowers the regression's noise floor
+#    from ~0.95 m to ~0.6 m. It must exceed 10 so that the first inference step's timestep label
+#    is one the time embedding has seen.
 epochs: 9
 batch_size: 8
 seed: 0
@@ -14,7 +16,7 @@ checkpoint_every_epochs: 1
 log_every_steps: 5
 max_steps_per_epoch: 0
 mixed_precision: false
-diffusion_t_max: 8
+diffusion_t_max: 11
 anchors: ""
 optimizer:
   lr: 1.0e-3
