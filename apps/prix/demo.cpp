@@ -28,6 +28,7 @@
 #include "prix/train/trainer.h"
 #include "prix/viz/bev.h"
 #include "prix/viz/camera_overlay.h"
+#include "prix/viz/png.h"
 #include "prix/world/dataset.h"
 #include "prix/world/world.h"
 #include "verb.h"
@@ -56,26 +57,13 @@ std::string config_path(const std::string& rel) {
 using Trajs = std::map<std::string, std::vector<geom::Pose2>>;
 
 nlohmann::ordered_json agent_summary(const std::vector<eval::SceneResult>& res) {
-  double nc = 0, dac = 0, ddc = 0, ttc = 0, ep = 0, c = 0, s = 0;
-  int n = 0;
-  for (auto& r : res) {
-    if (!r.valid) continue;
-    ++n;
-    nc += r.row.nc, dac += r.row.dac, ddc += r.row.ddc, ttc += r.row.ttc, ep += r.row.ep, c += r.row.c, s += r.row.score;
-  }
-  const double k = n ? 100.0 / n : 0.0;
+  const auto sum = eval::summarize(res, eval::ScorerVersion::V1_1);
   nlohmann::ordered_json j;
-  j["PDMS"] = s * k;
-  j["NC"] = nc * k, j["DAC"] = dac * k, j["DDC"] = ddc * k, j["TTC"] = ttc * k, j["EP"] = ep * k, j["C"] = c * k;
-  j["scenes"] = n;
-  j["invalid"] = (int)res.size() - n;
+  j["PDMS"] = 100.0 * (sum.valid ? sum.score : 0.0);
+  for (auto& [k, v] : sum.metrics) j[k] = 100.0 * (sum.valid ? v : 0.0);
+  j["scenes"] = sum.valid;
+  j["invalid"] = sum.invalid;
   return j;
-}
-
-void write_png(const std::string& path, const cv::Mat& img) {
-  std::vector<uchar> png;
-  cv::imencode(".png", img, png);
-  write_file_atomic(path, std::string(png.begin(), png.end()));
 }
 
 // Camera view with trajectories above the BEV picture of the same scene.
@@ -214,7 +202,7 @@ prix::app::Verb v("demo", "the whole story on the built-in synthetic world: gene
                                    {"prix-tiny", {planned["prix-tiny"].at(tok), cv::Scalar(0, 220, 255)}},
                                    {"ego-status-mlp", {planned["ego-status-mlp"].at(tok), cv::Scalar(220, 80, 220)}}});
       const std::string p = "pictures/" + s.scenario + "_" + tok + ".png";
-      write_png(out + "/" + p, img);
+      viz::write_png(out + "/" + p, img);
       pictures.push_back(p);
     }
     lap("pictures");

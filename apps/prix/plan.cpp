@@ -13,6 +13,7 @@
 #include "prix/infer/planner.h"
 #include "prix/viz/bev.h"
 #include "prix/viz/camera_overlay.h"
+#include "prix/viz/png.h"
 #include "prix/world/render.h"
 #include "verb.h"
 
@@ -125,9 +126,7 @@ prix::app::Verb v("plan", "plan one frame: three camera images + ego status -> t
       cv::Mat canvas(256, 1024 + 200, CV_8UC3, cv::Scalar(30, 30, 30));
       bgr.copyTo(canvas(cv::Rect(0, 0, 1024, 256)));
       inset(cv::Rect(0, 0, 200, 240)).copyTo(canvas(cv::Rect(1024, 8, 200, 240)));
-      std::vector<uchar> png;
-      cv::imencode(".png", canvas, png);
-      write_file_atomic(o->picture, std::string(png.begin(), png.end()));
+      viz::write_png(o->picture, canvas);
       std::printf("wrote %s\n", o->picture.c_str());
     }
     return 0;

@@ -294,32 +294,38 @@ std::string num(double v) {
 }
 }  // namespace
 
-void write_navsim_report(const std::string& dir, const std::vector<SceneResult>& results, const RunOptions& opt,
-                         const std::map<std::string, std::string>& extra, double wall_s) {
-  make_dirs(dir);
-  const bool v2 = opt.version == ScorerVersion::V2_2;
-  std::vector<std::string> cols = v2 ? std::vector<std::string>{"NC", "DAC", "DDC", "TLC", "EP", "TTC", "LK", "HC", "EC"}
-                                     : std::vector<std::string>{"NC", "DAC", "DDC", "TTC", "EP", "C"};
-  auto get = [&](const MetricRow& r, const std::string& c) {
-    if (c == "NC") return r.nc;
-    if (c == "DAC") return r.dac;
-    if (c == "DDC") return r.ddc;
-    if (c == "TLC") return r.tlc;
-    if (c == "EP") return r.ep;
-    if (c == "TTC") return r.ttc;
-    if (c == "C") return r.c;
-    if (c == "LK") return r.lk;
-    if (c == "HC") return r.hc;
-    return r.ec;
-  };
+namespace {
+// The per-scene sub-metrics of each scorer version, in report order.
+const std::vector<std::string>& metric_columns(bool v2) {
+  static const std::vector<std::string> v1c{"NC", "DAC", "DDC", "TTC", "EP", "C"};
+  static const std::vector<std::string> v2c{"NC", "DAC", "DDC", "TLC", "EP", "TTC", "LK", "HC", "EC"};
+  return v2 ? v2c : v1c;
+}
+double get(const MetricRow& r, const std::string& c) {
+  if (c == "NC") return r.nc;
+  if (c == "DAC") return r.dac;
+  if (c == "DDC") return r.ddc;
+  if (c == "TLC") return r.tlc;
+  if (c == "EP") return r.ep;
+  if (c == "TTC") return r.ttc;
+  if (c == "C") return r.c;
+  if (c == "LK") return r.lk;
+  if (c == "HC") return r.hc;
+  return r.ec;
+}
+}  // namespace
+
+ScoreSummary summarize(const std::vector<SceneResult>& results, ScorerVersion version) {
+  const bool v2 = version == ScorerVersion::V2_2;
+  const auto& cols = metric_columns(v2);
   std::map<std::string, double> sum;
   std::map<std::string, int> cnt;
-  double score_sum = 0, secs = 0;
-  int valid = 0;
+  double score_sum = 0;
+  ScoreSummary out;
   for (auto& r : results) {
-    secs += r.seconds;
+    out.scene_cpu_s += r.seconds;
     if (!r.valid) continue;
-    ++valid;
+    ++out.valid;
     score_sum += r.row.score;
     for (auto& c : cols) {
       double v = get(r.row, c);
@@ -328,6 +334,26 @@ void write_navsim_report(const std::string& dir, const std::vector<SceneResult>&
       cnt[c]++;
     }
   }
+  out.invalid = static_cast<int>(results.size()) - out.valid;
+  if (out.valid) out.score = score_sum / out.valid;
+  for (auto& c : cols) out.metrics.emplace_back(c, cnt[c] ? sum[c] / cnt[c] : std::nan(""));
+  return out;
+}
+
+double ScoreSummary::metric(const std::string& name) const {
+  for (auto& [k, v] : metrics)
+    if (k == name) return v;
+  return std::nan("");
+}
+
+void write_navsim_report(const std::string& dir, const std::vector<SceneResult>& results, const RunOptions& opt,
+                         const std::map<std::string, std::string>& extra, double wall_s) {
+  make_dirs(dir);
+  const bool v2 = opt.version == ScorerVersion::V2_2;
+  const auto& cols = metric_columns(v2);
+  const ScoreSummary sum = summarize(results, opt.version);
+  const int valid = sum.valid;
+  const double secs = sum.scene_cpu_s;
   const std::string score_name = v2 ? "EPDMS" : "PDMS";
   json s;
   s["scorer_version"] = v2 ? "navsim-v2.2" : "navsim-v1.1";
@@ -335,10 +361,10 @@ void write_navsim_report(const std::string& dir, const std::vector<SceneResult>&
   s["scenes"] = results.size();
   s["valid_scenes"] = valid;
   s["invalid_scenes"] = static_cast<int>(results.size()) - valid;
-  s["score"] = valid ? score_sum / valid : std::nan("");
+  s["score"] = sum.score;
   s[score_name] = s["score"];
-  s[score_name + "_100"] = valid ? 100.0 * score_sum / valid : std::nan("");
-  for (auto& c : cols) s["metrics"][c] = cnt[c] ? sum[c] / cnt[c] : std::nan("");
+  s[score_name + "_100"] = 100.0 * sum.score;
+  for (auto& [c, v] : sum.metrics) s["metrics"][c] = v;
   s["aggregation"] = "mean of per-scene scores over valid scenes; sub-metrics are means of per-scene values";
   s["timing"]["wall_s"] = wall_s;
   s["timing"]["scene_cpu_s"] = secs;
@@ -381,8 +407,8 @@ void write_navsim_report(const std::string& dir, const std::vector<SceneResult>&
   for (auto& c : cols) md << " | " << c;
   md << " |\n|---";
   for (size_t i = 0; i < cols.size(); ++i) md << "|---";
-  md << "|\n| " << (valid ? num(100.0 * score_sum / valid) : "n/a");
-  for (auto& c : cols) md << " | " << (cnt[c] ? num(100.0 * sum[c] / cnt[c]) : "n/a");
+  md << "|\n| " << (valid ? num(100.0 * sum.score) : "n/a");
+  for (auto& [c, v] : sum.metrics) md << " | " << (std::isnan(v) ? "n/a" : num(100.0 * v));
   md << " |\n\nValues on the 0-100 scale (mean of per-scene values).\n";
   // Worst scenes with pictures.
   std::vector<const SceneResult*> order;

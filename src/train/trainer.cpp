@@ -37,19 +37,12 @@ ValidationScore score_split(const std::string& dir, const std::vector<std::strin
         return it->second;
       },
       ro);
+  const auto sum = eval::summarize(results, ro.version);
   ValidationScore v;
-  double nc = 0, dac = 0, ttc = 0, ep = 0, c = 0, pdms = 0;
-  for (auto& r : results) {
-    if (!r.valid) {
-      ++v.invalid;
-      continue;
-    }
-    ++v.scenes;
-    nc += r.row.nc, dac += r.row.dac, ttc += r.row.ttc, ep += r.row.ep, c += r.row.c, pdms += r.row.score;
-  }
-  const double n = std::max(1, v.scenes);
-  v.pdms = pdms / n;
-  v.sub = {{"NC", nc / n}, {"DAC", dac / n}, {"TTC", ttc / n}, {"EP", ep / n}, {"C", c / n}};
+  v.scenes = sum.valid;
+  v.invalid = sum.invalid;
+  v.pdms = sum.valid ? sum.score : 0.0;
+  for (const char* k : {"NC", "DAC", "TTC", "EP", "C"}) v.sub[k] = sum.valid ? sum.metric(k) : 0.0;
   return v;
 }
 

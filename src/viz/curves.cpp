@@ -8,6 +8,7 @@
 
 #include "prix/core/atomic_file.h"
 #include "prix/core/error.h"
+#include "prix/viz/png.h"
 
 namespace prix::viz {
 
@@ -68,9 +69,7 @@ void plot_series(const std::string& path, const std::vector<Series>& series, con
     cv::putText(img, s.name, {L + pw + 38, T + 16 + 18 * li}, cv::FONT_HERSHEY_SIMPLEX, 0.42, cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
     ++li;
   }
-  std::vector<uchar> png;
-  cv::imencode(".png", img, png);
-  write_file_atomic(path, std::string(png.begin(), png.end()));
+  write_png(path, img);
 }
 
 std::vector<Series> series_from_csv(const std::string& csv_path, const std::string& x_column,

@@ -2,6 +2,7 @@
 // the report folder (summary.json, scenes.csv, summary.md, PNGs of the worst scenes). Torch-free.
 #pragma once
 #include <functional>
+#include <limits>
 #include <map>
 #include <memory>
 #include <string>
@@ -74,6 +75,18 @@ struct TwoStageInputs {
 // Mean over entries (NaN entries skipped) of (g1 + g2) / 2 with Gaussian-weighted follow-ups
 // (sigma^2 = 0.1 m^2, uniform if the weights sum to ~0).
 double two_stage_epdms(const std::vector<TwoStageEntry>& entries, const TwoStageInputs& in);
+
+// Means over the valid scenes: the score and every sub-metric of `version` (NaN values, e.g.
+// EC without a follow-up plan, are skipped per metric). The one aggregation behind the report,
+// validation PDMS and the demo table.
+struct ScoreSummary {
+  int valid = 0, invalid = 0;
+  double score = std::numeric_limits<double>::quiet_NaN();  // 0..1
+  std::vector<std::pair<std::string, double>> metrics;      // NC, DAC, DDC, TTC, EP, C (v1) / v2 set
+  double scene_cpu_s = 0;
+  double metric(const std::string& name) const;             // NaN if absent
+};
+ScoreSummary summarize(const std::vector<SceneResult>& results, ScorerVersion version);
 
 // Writes the NAVSIM report; `extra` goes into summary.json (agent, data, split, timing...).
 void write_navsim_report(const std::string& dir, const std::vector<SceneResult>& results, const RunOptions& opt,
