@@ -1,27 +1,17 @@
 // `prix plan` end to end on images written by `prix world generate`, and its bad-input errors.
 #include <gtest/gtest.h>
 
-#include <array>
-#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
 
+#include "../common/run_command.h"
+
 namespace fs = std::filesystem;
 
 namespace {
-struct CmdResult {
-  int code;
-  std::string out;
-};
-CmdResult sh(const std::string& cmd) {
-  std::array<char, 4096> buf{};
-  std::string out;
-  FILE* p = popen((cmd + " 2>&1").c_str(), "r");
-  while (fgets(buf.data(), buf.size(), p)) out += buf.data();
-  int st = pclose(p);
-  return {WEXITSTATUS(st), out};
-}
+using CmdResult = prix::test_support::CommandResult;
+CmdResult sh(const std::string& cmd) { return prix::test_support::run_command(cmd); }
 class PlanCli : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {

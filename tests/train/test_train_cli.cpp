@@ -2,25 +2,15 @@
 // that `prix eval --agent checkpoint:` scores, and clear errors for bad recipes.
 #include <gtest/gtest.h>
 
-#include <array>
-#include <cstdio>
 #include <filesystem>
 #include <fstream>
+
+#include "../common/run_command.h"
 
 namespace fs = std::filesystem;
 
 namespace {
-struct Out {
-  int code;
-  std::string text;
-};
-Out sh(const std::string& cmd) {
-  std::array<char, 4096> buf{};
-  std::string out;
-  FILE* p = popen((cmd + " 2>&1").c_str(), "r");
-  while (fgets(buf.data(), buf.size(), p)) out += buf.data();
-  return {WEXITSTATUS(pclose(p)), out};
-}
+prix::test_support::CommandResult sh(const std::string& cmd) { return prix::test_support::run_command(cmd); }
 }  // namespace
 
 TEST(TrainCli, TrainsScoresAndRejectsBadRecipes) {
@@ -30,9 +20,9 @@ TEST(TrainCli, TrainsScoresAndRejectsBadRecipes) {
   const std::string bin = PRIX_BINARY;
   auto g = sh(bin + " world generate --no-progress --config " PRIX_SOURCE_DIR "/configs/world/default.yaml --scenes 30 --seed 2 --out " +
               (dir / "world").string());
-  ASSERT_EQ(g.code, 0) << g.text;
+  ASSERT_EQ(g.code, 0) << g.out;
   auto a = sh(bin + " anchors --data " + (dir / "world").string() + " --split train --k 20 --seed 0 --out " + (dir / "a.safetensors").string());
-  ASSERT_EQ(a.code, 0) << a.text;
+  ASSERT_EQ(a.code, 0) << a.out;
   {
     std::ofstream r(dir / "recipe.yaml");
     r << "epochs: 2\nbatch_size: 4\nval_every_epochs: 2\nmax_steps_per_epoch: 2\nlog_every_steps: 1\nanchors: " << (dir / "a.safetensors").string()
@@ -41,7 +31,7 @@ TEST(TrainCli, TrainsScoresAndRejectsBadRecipes) {
   const std::string run = (dir / "run").string();
   auto t = sh(bin + " train --model prix-tiny --train " + (dir / "recipe.yaml").string() + " --data " + (dir / "world").string() + " --out " + run +
               " --seed 3 --threads 1");
-  ASSERT_EQ(t.code, 0) << t.text;
+  ASSERT_EQ(t.code, 0) << t.out;
   for (auto f : {"train_config.yaml", "model_config.yaml", "metrics.csv", "loss_curves.png", "validation.csv", "checkpoints/final.safetensors",
                  "checkpoints/latest"})
     EXPECT_TRUE(fs::exists(fs::path(run) / f)) << f;
@@ -53,7 +43,7 @@ TEST(TrainCli, TrainsScoresAndRejectsBadRecipes) {
   EXPECT_TRUE(fs::exists(dir / "cache"));
   auto e = sh(bin + " eval --no-progress --data " + (dir / "world").string() + " --split val --metric pdms --agent checkpoint:" + run +
               "/checkpoints/final.safetensors --out " + (dir / "report").string());
-  ASSERT_EQ(e.code, 0) << e.text;
+  ASSERT_EQ(e.code, 0) << e.out;
   EXPECT_TRUE(fs::exists(dir / "report" / "summary.json"));
   // Bad recipe: an unknown key is one clear error line naming the file and the key.
   {
@@ -63,6 +53,6 @@ TEST(TrainCli, TrainsScoresAndRejectsBadRecipes) {
   auto b = sh(bin + " train --model prix-tiny --train " + (dir / "bad.yaml").string() + " --data " + (dir / "world").string() + " --out " +
               (dir / "run2").string());
   EXPECT_NE(b.code, 0);
-  EXPECT_NE(b.text.find("bad.yaml: learning_rate: unknown key"), std::string::npos) << b.text;
+  EXPECT_NE(b.out.find("bad.yaml: learning_rate: unknown key"), std::string::npos) << b.out;
   fs::remove_all(dir);
 }
