@@ -65,7 +65,7 @@ endfunction()
 set(PRIX_TORCH_PCH ${PROJECT_SOURCE_DIR}/include/prix/core/torch_pch.h)
 
 prix_area(core DEPS yaml-cpp nlohmann_json::nlohmann_json Threads::Threads)
-prix_area(torchutil DEPS prix_core ${TORCH_LIBRARIES})
+prix_area(torchutil DEPS prix_core ${TORCH_LIBRARIES} ${CMAKE_DL_LIBS})
 prix_area(geom DEPS prix_core GEOS::geos_c)
 prix_area(scene DEPS prix_geom)
 prix_area(world DEPS prix_scene opencv_core opencv_imgproc opencv_imgcodecs)

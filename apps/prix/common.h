@@ -22,7 +22,8 @@ model::PrixModel make_model(const std::string& config_arg, const std::string& we
 // Plans every scene of a world dataset split with a trained model (weights/checkpoint with
 // model_config metadata): token -> trajectory, for `prix eval --agent checkpoint:W`.
 std::map<std::string, std::vector<geom::Pose2>> checkpoint_trajectories(const std::string& weights, const std::string& data_dir,
-                                                                        const std::string& split, int threads, bool progress);
+                                                                        const std::string& split, int threads, bool progress,
+                                                                        bool oracle_mode = false);
 
 // Sets torch's intra-op threads (<= 0: all cores) and returns the count.
 int setup_threads(int threads);

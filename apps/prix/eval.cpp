@@ -20,6 +20,7 @@ struct Opts {
   std::string cases, data, split = "test", agent, metric, out;
   int threads = 1, worst = 5, bench = 0;
   bool no_progress = false;
+  bool oracle_mode = false;
 };
 
 AgentFn make_agent(const std::string& name, bool cases_mode) {
@@ -72,6 +73,9 @@ prix::app::Verb v("eval", "score agents with PDMS / EPDMS / nuScenes", [](CLI::A
   sub.add_option("--threads", o->threads, "scenes scored in parallel")->capture_default_str()->check(CLI::Range(1, 1024));
   sub.add_option("--worst", o->worst, "PNG pictures of the N worst scenes")->capture_default_str()->check(CLI::Range(0, 1000));
   sub.add_flag("--no-progress", o->no_progress, "no progress bar");
+  sub.add_flag("--oracle-mode", o->oracle_mode,
+               "diagnostic for checkpoint agents: plan with the mode nearest to the expert instead of the top-scoring one "
+               "(bounds what a perfect mode classifier would score)");
   sub.add_option("--bench", o->bench, "also score N perturbed copies of every trajectory and report trajectories/s/core")
       ->check(CLI::Range(0, 10000000));
   return std::function<int()>([o]() -> int {
@@ -131,7 +135,8 @@ prix::app::Verb v("eval", "score agents with PDMS / EPDMS / nuScenes", [](CLI::A
     if (o->agent.rfind("checkpoint:", 0) == 0) {
       // A trained model: plan every scene of the split first (batched), then score.
       auto trajs = std::make_shared<std::map<std::string, std::vector<geom::Pose2>>>(
-          app::checkpoint_trajectories(o->agent.substr(11), o->data, o->split, o->threads, !o->no_progress));
+          app::checkpoint_trajectories(o->agent.substr(11), o->data, o->split, o->threads, !o->no_progress,
+                                        o->oracle_mode));
       agent = [trajs](const scene::Scene& s, const SceneScorer&) {
         auto it = trajs->find(s.token);
         if (it == trajs->end()) throw Error("checkpoint agent: no trajectory for scene " + s.token);

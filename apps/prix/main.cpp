@@ -10,6 +10,7 @@
 #include <string>
 
 #include "prix/core/error.h"
+#include "prix/torchutil/runtime.h"
 #include "verb.h"
 
 namespace prix::app {
@@ -20,14 +21,20 @@ std::vector<VerbInfo>& verbs() {
 }  // namespace prix::app
 
 int main(int argc, char** argv) {
-  // libgomp reads OMP_WAIT_POLICY when it loads, before main(). Its default (spin) makes every
-  // parallel region crawl when the cores are shared (data-loader threads, other processes):
-  // measured 10x slower training steps on 2 busy cores. Re-exec once with the passive policy
-  // unless the user chose one.
-  if (!std::getenv("OMP_WAIT_POLICY")) {
-    ::setenv("OMP_WAIT_POLICY", "PASSIVE", 1);
-    ::execv("/proc/self/exe", argv);  // only returns on failure: then carry on as we are
-  }
+  // Two thread pools read their idle policy from the environment when they load, before main():
+  //  * libgomp (torch's intra-op pool): its default spin-wait makes every parallel region crawl
+  //    when the cores are shared (data-loader threads, other processes): measured 10x slower
+  //    training steps on 2 busy cores -> OMP_WAIT_POLICY=PASSIVE.
+  //  * OpenBLAS (matrix products): idle workers spin on sched_yield for 2^28 cycles after every
+  //    call; perf showed 45% of a prix-tiny training step there -> OPENBLAS_THREAD_TIMEOUT=4
+  //    (sleep after 2^4 cycles). prix batch-1 p50 on 2 threads went 450 -> 330 ms.
+  // Re-exec once with whichever of them the user has not chosen.
+  bool reexec = false;
+  if (!std::getenv("OMP_WAIT_POLICY")) reexec |= ::setenv("OMP_WAIT_POLICY", "PASSIVE", 1) == 0;
+  if (!std::getenv("OPENBLAS_THREAD_TIMEOUT"))
+    reexec |= ::setenv("OPENBLAS_THREAD_TIMEOUT", "4", 1) == 0;
+  if (reexec) ::execv("/proc/self/exe", argv);  // only returns on failure: carry on as we are
+  prix::tune_allocator();
   using namespace prix::app;
   CLI::App app{"prix: the PRIX camera-only driving planner (C++/LibTorch)"};
   app.require_subcommand(1);

@@ -8,6 +8,11 @@
 #    them (t = 8, denoising steps labelled 10 and 0), which lowers the regression's noise floor
 #    from ~0.95 m to ~0.6 m. It must exceed 10 so that the first inference step's timestep label
 #    is one the time embedding has seen.
+#  * lr_mults 10 on _status_encoding / _keyval_embedding: the raw status vector is dominated by
+#    the speed (~10 m/s) while the command one-hot and lateral acceleration are ~1; Adam moves a
+#    weight by at most ~lr per step, so in 1k steps the command never grew into the status token
+#    and prix-tiny planned the same path for "left" and "right" (docs/training.md). With the
+#    multiplier it follows the command.
 epochs: 9
 batch_size: 8
 seed: 0
@@ -25,6 +30,7 @@ optimizer:
   eps: 1.0e-8
   encoder_lr_mult: 1.0
   encoder_prefix: "_backbone.encoder."
+  lr_mults: {"_status_encoding.": 10.0, "_keyval_embedding.": 10.0}
   grad_clip_norm: 5.0
   grad_accum_steps: 1
 schedule:

@@ -41,7 +41,15 @@ std::map<std::string, std::vector<geom::Pose2>> predict_dataset(model::PrixModel
     torch::Tensor traj;
     {
       torch::InferenceMode g;
-      traj = m->forward(b.camera, b.status, fo).trajectory.to(torch::kCPU, torch::kFloat64).contiguous();
+      auto out = m->forward(b.camera, b.status, fo);
+      traj = out.trajectory;
+      if (opt.oracle_mode && out.trajectory_modes.defined()) {
+        auto expert = b.targets.trajectory.to(out.trajectory_modes.device()).slice(-1, 0, 2).unsqueeze(1);
+        auto dist = (out.trajectory_modes.slice(-1, 0, 2) - expert).norm(2, -1).mean(-1);  // [B,K]
+        auto best = dist.argmin(1);
+        traj = out.trajectory_modes.index({torch::arange(best.size(0), best.options()), best});
+      }
+      traj = traj.to(torch::kCPU, torch::kFloat64).contiguous();
     }
     auto a = traj.accessor<double, 3>();
     for (size_t k = 0; k < idx.size(); ++k) {

@@ -42,9 +42,21 @@ TrainOptimizer::TrainOptimizer(torch::nn::Module& model, const OptimConfig& opt,
     : opt_(opt), sched_(sched), total_epochs_(total_epochs) {
   if (opt.grad_accum_steps < 1) throw Error("optimizer: grad_accum_steps must be >= 1");
   std::vector<torch::Tensor> rest, enc;
+  std::vector<std::vector<torch::Tensor>> extra(opt.lr_mults.size());
   for (auto& kv : model.named_parameters(/*recurse=*/true)) {
     if (!kv.value().requires_grad()) continue;
     params_.emplace_back(kv.key(), kv.value());
+    size_t k = 0;
+    bool placed = false;
+    for (auto& [prefix, mult] : opt.lr_mults) {
+      if (!prefix.empty() && kv.key().rfind(prefix, 0) == 0) {
+        extra[k].push_back(kv.value());
+        placed = true;
+        break;
+      }
+      ++k;
+    }
+    if (placed) continue;
     const bool is_enc = !opt.encoder_prefix.empty() && kv.key().rfind(opt.encoder_prefix, 0) == 0;
     (is_enc ? enc : rest).push_back(kv.value());
   }
@@ -59,8 +71,15 @@ TrainOptimizer::TrainOptimizer(torch::nn::Module& model, const OptimConfig& opt,
   groups.emplace_back(rest, make(1.0));
   group_mult_.push_back(1.0);
   if (!enc.empty()) {
+    encoder_group_ = (int)groups.size();
     groups.emplace_back(enc, make(opt.encoder_lr_mult));
     group_mult_.push_back(opt.encoder_lr_mult);
+  }
+  size_t k = 0;
+  for (auto& [prefix, mult] : opt.lr_mults) {
+    if (extra[k].empty()) throw Error("optimizer: lr_mults prefix '" + prefix + "' matches no trainable parameter");
+    groups.emplace_back(extra[k++], make(mult));
+    group_mult_.push_back(mult);
   }
   adamw_ = std::make_unique<torch::optim::AdamW>(std::move(groups), torch::optim::AdamWOptions(opt.lr));
   set_epoch(0);
@@ -78,9 +97,10 @@ double TrainOptimizer::lr() const {
   return static_cast<const torch::optim::AdamWOptions&>(adamw_->param_groups()[0].options()).lr();
 }
 double TrainOptimizer::encoder_lr() const {
+  // Without encoder parameters, report the lr the group would have.
+  if (encoder_group_ < 0) return lr() * opt_.encoder_lr_mult;
   const auto& g = adamw_->param_groups();
-  return static_cast<const torch::optim::AdamWOptions&>(g.back().options()).lr() *
-         (g.size() > 1 ? 1.0 : opt_.encoder_lr_mult);
+  return static_cast<const torch::optim::AdamWOptions&>(g[encoder_group_].options()).lr();
 }
 
 void TrainOptimizer::zero_grad() {

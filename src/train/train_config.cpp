@@ -35,6 +35,10 @@ TrainConfig TrainConfig::from_reader(ConfigReader& r) {
     o.get("eps", p.eps, 0.0, 1.0);
     o.get("encoder_lr_mult", p.encoder_lr_mult, 0.0, 100.0);
     o.get("encoder_prefix", p.encoder_prefix);
+    o.get("lr_mults", p.lr_mults);
+    for (auto& [prefix, mult] : p.lr_mults)
+      if (prefix.empty() || !(mult >= 0.0 && mult <= 100.0))
+        throw ConfigError(o.source(), o.field("lr_mults"), "expected name prefix -> multiplier in [0, 100], got '" + prefix + "'");
     o.get("grad_clip_norm", p.grad_clip_norm, 0.0, 1e12);
     o.get("grad_accum_steps", p.grad_accum_steps, 1, 1 << 20);
     o.finish();
@@ -117,6 +121,11 @@ std::string TrainConfig::to_yaml() const {
   e << YAML::Key << "eps" << YAML::Value << optim.eps;
   e << YAML::Key << "encoder_lr_mult" << YAML::Value << optim.encoder_lr_mult;
   e << YAML::Key << "encoder_prefix" << YAML::Value << optim.encoder_prefix;
+  if (!optim.lr_mults.empty()) {
+    e << YAML::Key << "lr_mults" << YAML::Value << YAML::BeginMap;
+    for (auto& [prefix, mult] : optim.lr_mults) e << YAML::Key << prefix << YAML::Value << mult;
+    e << YAML::EndMap;
+  }
   e << YAML::Key << "grad_clip_norm" << YAML::Value << optim.grad_clip_norm;
   e << YAML::Key << "grad_accum_steps" << YAML::Value << optim.grad_accum_steps;
   e << YAML::EndMap;

@@ -126,6 +126,36 @@ TEST(Optim, AdamWTwoStepsHandValuesWithEncoderMultiplier) {
   EXPECT_EQ(opt.steps(), 2);
 }
 
+TEST(Optim, PrefixMultiplierGroupTakesPrecedenceAndStepsAtItsRate) {
+  // lr_mults {"head.": 10}: the head gets its own group at 10·lr; the encoder keeps its own.
+  TwoParam m;
+  OptimConfig o;
+  o.lr = 0.01;
+  o.weight_decay = 0.0;
+  o.encoder_lr_mult = 0.5;
+  o.lr_mults = {{"head.", 10.0}};
+  ScheduleConfig s;
+  s.type = "constant";
+  TrainOptimizer opt(*m, o, s, 10);
+  EXPECT_DOUBLE_EQ(opt.lr(), 0.01);
+  EXPECT_DOUBLE_EQ(opt.encoder_lr(), 0.005);
+  set_grads(m, 0.5, 0.5);
+  opt.step_micro();
+  // Adam's first step moves by lr·m̂/(√v̂ + ε) = lr·0.5/(0.5 + 1e-8): 0.1 for the head, 0.005 for
+  // the encoder.
+  EXPECT_NEAR(m->wh().item<double>(), 1.0 - 0.1 * 0.5 / (0.5 + 1e-8), 1e-12);
+  EXPECT_NEAR(m->we().item<double>(), 1.0 - 0.005 * 0.5 / (0.5 + 1e-8), 1e-12);
+  // The schedule scales every group.
+  s.type = "warmup_cos";
+  s.warmup_epochs = 2;
+  TrainOptimizer opt2(*m, o, s, 10);
+  EXPECT_NEAR(opt2.lr(), 0.005, 1e-15);
+  EXPECT_NEAR(opt2.encoder_lr(), 0.0025, 1e-15);
+  // A prefix that names nothing is a config mistake, not a silent no-op.
+  o.lr_mults = {{"_status_encoding.", 10.0}};
+  EXPECT_THROW(TrainOptimizer(*m, o, s, 10), prix::Error);
+}
+
 TEST(Optim, ScheduleDrivesBothGroups) {
   TwoParam m;
   OptimConfig o;
@@ -302,4 +332,12 @@ TEST(TrainConfig, PresetsLoadAndUnknownKeysFail) {
   EXPECT_THROW(TrainConfig::from_string("schedule: {type: cosine}\n"), prix::ConfigError);
   EXPECT_THROW(TrainConfig::from_string("epochs: 0\n"), prix::ConfigError);
   EXPECT_THROW(TrainConfig::from_string("epochs: 3\nschedule: {warmup_epochs: 3}\n"), prix::ConfigError);
+  // Per-prefix multipliers survive the effective-config round trip.
+  const auto pm = TrainConfig::from_string(
+      "optimizer: {lr_mults: {\"_status_encoding.\": 10, \"_keyval_embedding.\": 5}}\n");
+  EXPECT_EQ(pm.optim.lr_mults.at("_status_encoding."), 10.0);
+  EXPECT_EQ(pm.optim.lr_mults.at("_keyval_embedding."), 5.0);
+  EXPECT_EQ(TrainConfig::from_string(pm.to_yaml()).to_yaml(), pm.to_yaml());
+  EXPECT_THROW(TrainConfig::from_string("optimizer: {lr_mults: {\"head.\": -1}}\n"), prix::ConfigError);
+  EXPECT_THROW(TrainConfig::from_string("optimizer: {lr_mults: [1, 2]}\n"), prix::ConfigError);
 }

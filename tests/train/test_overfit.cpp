@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 #include <torch/torch.h>
 
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 
@@ -53,5 +54,27 @@ TEST(Overfit, EightScenesLossDropsByNinetyPercent) {
     if (last < 0.1 * first) break;
   }
   EXPECT_LT(last, 0.1 * first) << "first " << first << " last " << last;
+
+  // The oracle-mode diagnostic (`prix eval --oracle-mode`) plans with the mode nearest to the
+  // expert: scene by scene it is never farther from the expert than the top-scoring mode.
+  infer::PredictOptions po;
+  po.progress = false;
+  po.workers = 1;
+  const auto scored = infer::predict_dataset(m, ds, po);
+  po.oracle_mode = true;
+  const auto oracle = infer::predict_dataset(m, ds, po);
+  std::vector<size_t> all(ds.size());
+  for (size_t i = 0; i < all.size(); ++i) all[i] = i;
+  const auto full = ds.collate(all, 2);
+  auto gt = full.targets.trajectory.to(torch::kDouble);
+  auto ade = [&](size_t i, const std::vector<geom::Pose2>& poses) {
+    double sum = 0;
+    for (size_t t = 0; t < poses.size(); ++t)
+      sum += std::hypot(poses[t].x - gt[i][t][0].item<double>(), poses[t].y - gt[i][t][1].item<double>());
+    return sum / poses.size();
+  };
+  ASSERT_EQ(oracle.size(), ds.size());
+  for (size_t i = 0; i < all.size(); ++i)
+    EXPECT_LE(ade(i, oracle.at(full.tokens[i])), ade(i, scored.at(full.tokens[i])) + 1e-6) << full.tokens[i];
   fs::remove_all(dir);
 }

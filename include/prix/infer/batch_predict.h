@@ -16,6 +16,10 @@ struct PredictOptions {
   int workers = 2;
   bool progress = true;
   model::NoiseMode noise = model::NoiseMode::Zero;
+  // Diagnostic: instead of the highest-scoring mode, take the mode whose regression is nearest
+  // (mean xy distance) to the logged expert trajectory. Its PDMS bounds what a perfect mode
+  // classifier would reach, separating classification errors from regression errors.
+  bool oracle_mode = false;
 };
 
 // token -> 8 poses (ego frame). The model is put in eval mode and restored to its previous mode.

@@ -3,7 +3,7 @@
 // * AdamW (torch defaults β (0.9, 0.999), ε 1e-8) with two parameter groups: the image encoder
 //   (parameter names starting with `encoder_prefix`, default "_backbone.encoder.") at
 //   lr·encoder_lr_mult, everything else at lr. Unlike the official code, the multiplier really
-//   applies (there it matched no parameter). Frozen parameters (requires_grad false, e.g.
+//   applies (there it matched no parameter). `lr_mults` adds groups by name prefix. Frozen parameters (requires_grad false, e.g.
 //   `plan_anchor`) are left out. Weight decay is decoupled (AdamW) and applies to every group.
 // * Schedules, stepped per epoch (epoch e counts from 0 and uses lr(e)):
 //   - "warmup_cos" (official WarmupCosLR): lr(e) = base·(e+1)/W for e < W, else
@@ -21,6 +21,7 @@
 #include <torch/optim/adamw.h>
 
 #include <functional>
+#include <map>
 #include <memory>
 #include <string>
 #include <utility>
@@ -34,6 +35,9 @@ struct OptimConfig {
   double beta1 = 0.9, beta2 = 0.999, eps = 1e-8;
   double encoder_lr_mult = 1.0;
   std::string encoder_prefix = "_backbone.encoder.";
+  // Further groups: parameter-name prefix -> lr multiplier (each its own AdamW group; a parameter
+  // goes to the first prefix in sorted order that matches, before the encoder group).
+  std::map<std::string, double> lr_mults;
   double grad_clip_norm = 0.0;  // 0 = no clipping
   int grad_accum_steps = 1;
 };
@@ -96,6 +100,7 @@ class TrainOptimizer {
   size_t n_encoder_ = 0;
   std::vector<std::pair<std::string, torch::Tensor>> params_;
   std::vector<double> group_mult_;
+  int encoder_group_ = -1;
   std::unique_ptr<torch::optim::AdamW> adamw_;
 };
 
