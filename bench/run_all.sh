@@ -34,7 +34,7 @@ peak=$(python3 -c "import json;print(round(json.load(open('$TMP/prix.json'))['pe
 "$PRIX" bench --model prix --threads "$THREADS" --iters "$ITERS" --warmup 2 --faithful --json > "$TMP/faithful.json"
 {
   echo
-  echo "Matrix-product peak (2048x2048 float32 \`torch::mm\`, $THREADS threads): $peak GFLOP/s."
+  echo "Matrix-product peak (2048x2048 float32 \`torch::mm\`, $THREADS threads): $peak GFLOP/s. It is OpenBLAS's sgemm; the convolutions run through oneDNN, whose kernels can be faster, so a model above 100% means oneDNN beat that reference, not an error in the count."
   python3 - "$TMP/faithful.json" "$TMP/prix.json" <<'PY'
 import json, sys
 f = json.load(open(sys.argv[1])); o = json.load(open(sys.argv[2]))

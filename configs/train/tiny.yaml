@@ -13,10 +13,10 @@
 #    weight by at most ~lr per step, so in 1k steps the command never grew into the status token
 #    and prix-tiny planned the same path for "left" and "right" (docs/training.md). With the
 #    multiplier it follows the command.
-epochs: 9
+epochs: 18
 batch_size: 8
 seed: 0
-val_every_epochs: 3
+val_every_epochs: 6
 checkpoint_every_epochs: 1
 log_every_steps: 5
 max_steps_per_epoch: 0
