@@ -148,7 +148,6 @@ ScoringContext SceneScorer::context(bool with_past) const {
   ctx.route_lane_ids = &cache_->route_lane_ids;
   ctx.drivable = &cache_->drivable;
   ctx.version = version_;
-  ctx.ttc_last_step = version_ == ScorerVersion::V2_2 ? 31 : 40;
   ctx.past = with_past && !cache_->past_states.empty() ? &cache_->past_states : nullptr;
   return ctx;
 }

@@ -684,7 +684,6 @@ PdmClosedResult run_pdm_closed(const Scene& sc, const DrivableMap& drivable, Sco
   ctx.route_lane_ids = &res.route_lane_ids;
   ctx.drivable = &dm;
   ctx.version = version;
-  ctx.ttc_last_step = version == ScorerVersion::V2_2 ? 31 : 40;
   std::vector<MetricRow> rows;
   for (int p = 0; p < 15; ++p) {
     std::vector<geom::Pose2> ref(se2[p].begin(), se2[p].begin() + kProp + 1);

@@ -177,7 +177,7 @@ MetricRow score_proposal(const States& st, const ScoringContext& ctx) {
   {
     std::unordered_set<std::string> ignore(obs.collided_track_ids.begin(), obs.collided_track_ids.end());
     const int offs[4] = {0, 3, 6, 9};
-    int last = std::min(ctx.ttc_last_step, T - 1);
+    int last = std::min(ttc_last_step(ctx.version), T - 1);
     for (int t = 0; t <= last && row.ttc > 0.0; ++t) {
       double speed = std::hypot(st[t].vx, st[t].vy);
       double dxs = std::cos(st[t].heading) * speed, dys = std::sin(st[t].heading) * speed;

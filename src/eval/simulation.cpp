@@ -49,6 +49,42 @@ void cholesky_solve(std::vector<double>& M, std::vector<double>& b, int n) {
   }
 }
 
+// Normal equations shared by both fits. Row i of the design holds dt in column 0 and dt^2 in
+// columns 1..i (an initial value plus integrated rates), weighted by w_i with right-hand side q_i,
+// so (A^T A)[a][b] and (A^T y)[a] are suffix sums over i >= max(a, b) of the per-row products:
+// O(M^2) instead of O(M^3).
+void integrator_normal_equations(const std::vector<double>& w, const std::vector<double>& q, double dt,
+                                 std::vector<double>& AtA, std::vector<double>& Aty) {
+  const int M = (int)w.size(), n = M;
+  AtA.assign(n * n, 0.0);
+  Aty.assign(n, 0.0);
+  std::vector<double> W(M + 1, 0.0), Qs(M + 1, 0.0);
+  for (int i = M - 1; i >= 0; --i) {
+    W[i] = W[i + 1] + w[i];
+    Qs[i] = Qs[i + 1] + q[i];
+  }
+  const double d1 = dt, d2 = dt * dt;
+  AtA[0] = d1 * d1 * W[0];
+  Aty[0] = d1 * Qs[0];
+  for (int a = 1; a < n; ++a) {
+    AtA[a] = AtA[a * n] = d1 * d2 * W[a];
+    Aty[a] = d2 * Qs[a];
+    for (int b2 = a; b2 < n; ++b2) AtA[a * n + b2] = AtA[b2 * n + a] = d2 * d2 * W[b2];
+  }
+}
+
+// The profile a solution describes: x_0, then x_0 plus the integrated rates.
+std::vector<double> integrate_profile(const std::vector<double>& sol, double dt) {
+  std::vector<double> out(sol.size(), 0.0);
+  double run = 0.0;
+  out[0] = sol[0];
+  for (size_t i = 1; i < sol.size(); ++i) {
+    run += sol[i] * dt;
+    out[i] = sol[0] + run;
+  }
+  return out;
+}
+
 // Velocity and curvature profiles of the reference (batch_lqr_utils), M = 40 displacements.
 void fit_profiles(const std::vector<TimedPose>& ref, std::vector<double>& vel, std::vector<double>& curv) {
   const int M = kSimSteps;
@@ -61,10 +97,8 @@ void fit_profiles(const std::vector<TimedPose>& ref, std::vector<double>& vel, s
     dh[i] = geom::wrap_angle(ref[i + 1].heading - ref[i].heading);
     h[i] = ref[i].heading;
   }
-  // Velocity fit. Row pair i of A holds c*dt in column 0 and c*dt^2 in columns 1..i
-  // (c = cos h_i for dx, sin h_i for dy), so (A^T A)[a][b] and (A^T y)[a] are suffix sums over
-  // i >= max(a, b) of the per-row products: O(M^2) instead of O(M^3).
-  std::vector<double> AtA(n * n, 0.0), Aty(n, 0.0);
+  // Velocity fit: row pair i (dx and dy) scales the design by c = cos h_i and sin h_i.
+  std::vector<double> AtA, Aty;
   {
     std::vector<double> w(M), q(M);  // w_i = cos^2 + sin^2, q_i = cos*dx + sin*dy
     for (int i = 0; i < M; ++i) {
@@ -72,19 +106,7 @@ void fit_profiles(const std::vector<TimedPose>& ref, std::vector<double>& vel, s
       w[i] = c * c + sn * sn;
       q[i] = c * dx[i] + sn * dy[i];
     }
-    std::vector<double> W(M + 1, 0.0), Qs(M + 1, 0.0);
-    for (int i = M - 1; i >= 0; --i) {
-      W[i] = W[i + 1] + w[i];
-      Qs[i] = Qs[i + 1] + q[i];
-    }
-    const double d1 = dt, d2 = dt * dt;
-    AtA[0] = d1 * d1 * W[0];
-    Aty[0] = d1 * Qs[0];
-    for (int a = 1; a < n; ++a) {
-      AtA[a] = AtA[a * n] = d1 * d2 * W[a];
-      Aty[a] = d2 * Qs[a];
-      for (int b2 = a; b2 < n; ++b2) AtA[a * n + b2] = AtA[b2 * n + a] = d2 * d2 * W[b2];
-    }
+    integrator_normal_equations(w, q, dt, AtA, Aty);
   }
   // "Jerk" penalty lambda * R^T R. batch_lqr_utils builds its banded difference matrix with two
   // overlapping slice assignments (cols 1: = I, then cols :-1 = -I), so every row keeps only its
@@ -100,44 +122,21 @@ void fit_profiles(const std::vector<TimedPose>& ref, std::vector<double>& vel, s
     AtA[b * n + a] -= lam;
   }
   cholesky_solve(AtA, Aty, n);
-  vel.assign(M, 0.0);
+  vel = integrate_profile(Aty, dt);
+  // Curvature fit: row i scales the design by v_i (w_i = v_i^2, q_i = v_i * dh_i).
+  std::vector<double> BtB, Bty;
   {
-    double run = 0.0;
-    vel[0] = Aty[0];
-    for (int i = 1; i < M; ++i) {
-      run += Aty[i] * dt;
-      vel[i] = Aty[0] + run;
+    std::vector<double> w(M), q(M);
+    for (int i = 0; i < M; ++i) {
+      w[i] = vel[i] * vel[i];
+      q[i] = vel[i] * dh[i];
     }
-  }
-  // Curvature fit. Row i: v_i*dt in column 0 and v_i*dt^2 in columns 1..i (suffix sums again).
-  std::vector<double> BtB(n * n, 0.0), Bty(n, 0.0);
-  {
-    std::vector<double> V(M + 1, 0.0), Y(M + 1, 0.0);
-    for (int i = M - 1; i >= 0; --i) {
-      V[i] = V[i + 1] + vel[i] * vel[i];
-      Y[i] = Y[i + 1] + vel[i] * dh[i];
-    }
-    const double d1 = dt, d2 = dt * dt;
-    BtB[0] = d1 * d1 * V[0];
-    Bty[0] = d1 * Y[0];
-    for (int a = 1; a < n; ++a) {
-      BtB[a] = BtB[a * n] = d1 * d2 * V[a];
-      Bty[a] = d2 * Y[a];
-      for (int b2 = a; b2 < n; ++b2) BtB[a * n + b2] = BtB[b2 * n + a] = d2 * d2 * V[b2];
-    }
+    integrator_normal_equations(w, q, dt, BtB, Bty);
   }
   BtB[0] += 1e-10;
   for (int a = 1; a < n; ++a) BtB[a * n + a] += 1e-2;
   cholesky_solve(BtB, Bty, n);
-  curv.assign(M, 0.0);
-  {
-    double run = 0.0;
-    curv[0] = Bty[0];
-    for (int i = 1; i < M; ++i) {
-      run += Bty[i] * dt;
-      curv[i] = Bty[0] + run;
-    }
-  }
+  curv = integrate_profile(Bty, dt);
 }
 }  // namespace
 

@@ -17,9 +17,9 @@ json expected() {
   std::ifstream f(dir() + "/expected.json");
   return json::parse(f);
 }
-void expect_summary(const NuscSummary& s, const json& e, const std::string& what) {
-  ASSERT_EQ(s.evaluated_samples, e["evaluated_samples"].get<int>()) << what;
-  if (s.evaluated_samples == 0) return;
+// The L2 and collision figures both summary kinds (box and grid conventions) report.
+template <class Summary>
+void expect_l2_col(const Summary& s, const json& e, const std::string& what) {
   EXPECT_NEAR(s.l2_1s, e["L2_m"]["1s"].get<double>(), 1e-6) << what;
   EXPECT_NEAR(s.l2_2s, e["L2_m"]["2s"].get<double>(), 1e-6) << what;
   EXPECT_NEAR(s.l2_3s, e["L2_m"]["3s"].get<double>(), 1e-6) << what;
@@ -28,6 +28,11 @@ void expect_summary(const NuscSummary& s, const json& e, const std::string& what
   EXPECT_NEAR(s.col_2s, e["col_pct"]["2s"].get<double>(), 1e-6) << what;
   EXPECT_NEAR(s.col_3s, e["col_pct"]["3s"].get<double>(), 1e-6) << what;
   EXPECT_NEAR(s.col_avg, e["col_pct"]["avg"].get<double>(), 1e-6) << what;
+}
+void expect_summary(const NuscSummary& s, const json& e, const std::string& what) {
+  ASSERT_EQ(s.evaluated_samples, e["evaluated_samples"].get<int>()) << what;
+  if (s.evaluated_samples == 0) return;
+  expect_l2_col(s, e, what);
   if (e.contains("gt_col_pct")) EXPECT_NEAR(s.gt_col_avg, e["gt_col_pct"]["avg"].get<double>(), 1e-6) << what;
   for (int t = 0; t < 6; ++t) {
     if (e["L2_m"].contains("per_step")) EXPECT_NEAR(s.l2_per_step[t], e["L2_m"]["per_step"][t].get<double>(), 1e-6) << what;
@@ -54,14 +59,7 @@ namespace {
 void expect_grid(const NuscGridSummary& s, const json& e, const std::string& what) {
   ASSERT_EQ(s.evaluated_samples, e["evaluated_samples"].get<int>()) << what;
   if (!s.evaluated_samples) return;
-  EXPECT_NEAR(s.l2_1s, e["L2_m"]["1s"].get<double>(), 1e-6) << what;
-  EXPECT_NEAR(s.l2_2s, e["L2_m"]["2s"].get<double>(), 1e-6) << what;
-  EXPECT_NEAR(s.l2_3s, e["L2_m"]["3s"].get<double>(), 1e-6) << what;
-  EXPECT_NEAR(s.l2_avg, e["L2_m"]["avg"].get<double>(), 1e-6) << what;
-  EXPECT_NEAR(s.col_1s, e["col_pct"]["1s"].get<double>(), 1e-6) << what;
-  EXPECT_NEAR(s.col_2s, e["col_pct"]["2s"].get<double>(), 1e-6) << what;
-  EXPECT_NEAR(s.col_3s, e["col_pct"]["3s"].get<double>(), 1e-6) << what;
-  EXPECT_NEAR(s.col_avg, e["col_pct"]["avg"].get<double>(), 1e-6) << what;
+  expect_l2_col(s, e, what);
   EXPECT_NEAR(s.center_col_avg, e["center_col_pct"]["avg"].get<double>(), 1e-6) << what;
 }
 void run_grid(const char* conv, NuscGridSample (*fn)(const NuscCase&)) {

@@ -61,7 +61,6 @@ struct Ctx {
     ctx.route_lane_ids = &cache->route_lane_ids;
     ctx.drivable = &cache->drivable;
     ctx.version = v;
-    ctx.ttc_last_step = v == ScorerVersion::V2_2 ? 31 : 40;
   }
   MetricRow score(const States& st) const { return score_proposal(st, ctx); }
 };

@@ -64,9 +64,11 @@ struct ScoringContext {
   const std::vector<std::string>* route_lane_ids = nullptr;
   const DrivableMap* drivable = nullptr;
   ScorerVersion version = ScorerVersion::V1_1;
-  int ttc_last_step = 40;                    // v2: 31
   const std::vector<SimState>* past = nullptr;  // v2 HC history (null -> HC = 1)
 };
+
+// Last simulation step TTC looks at: 40 (v1), 31 (v2).
+inline int ttc_last_step(ScorerVersion v) { return v == ScorerVersion::V2_2 ? 31 : 40; }
 
 // Everything except EP normalisation and the final aggregation.
 MetricRow score_proposal(const States& states, const ScoringContext& ctx);
