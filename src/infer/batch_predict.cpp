@@ -3,6 +3,7 @@
 #include <torch/torch.h>
 
 #include "prix/core/progress.h"
+#include "prix/model/trajectory_head.h"
 
 namespace prix::infer {
 
@@ -46,8 +47,7 @@ std::map<std::string, std::vector<geom::Pose2>> predict_dataset(model::PrixModel
       if (opt.oracle_mode && out.trajectory_modes.defined()) {
         auto expert = b.targets.trajectory.to(out.trajectory_modes.device()).slice(-1, 0, 2).unsqueeze(1);
         auto dist = (out.trajectory_modes.slice(-1, 0, 2) - expert).norm(2, -1).mean(-1);  // [B,K]
-        auto best = dist.argmin(1);
-        traj = out.trajectory_modes.index({torch::arange(best.size(0), best.options()), best});
+        traj = model::select_best_mode(out.trajectory_modes, -dist);  // the nearest mode
       }
       traj = traj.to(torch::kCPU, torch::kFloat64).contiguous();
     }

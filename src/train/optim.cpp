@@ -43,20 +43,22 @@ TrainOptimizer::TrainOptimizer(torch::nn::Module& model, const OptimConfig& opt,
   if (opt.grad_accum_steps < 1) throw Error("optimizer: grad_accum_steps must be >= 1");
   std::vector<torch::Tensor> rest, enc;
   std::vector<std::vector<torch::Tensor>> extra(opt.lr_mults.size());
+  // Index of the first lr_mults prefix (sorted order) that names the parameter, or -1.
+  auto extra_group = [&](const std::string& name) {
+    int k = 0;
+    for (auto& [prefix, mult] : opt.lr_mults) {
+      if (!prefix.empty() && name.rfind(prefix, 0) == 0) return k;
+      ++k;
+    }
+    return -1;
+  };
   for (auto& kv : model.named_parameters(/*recurse=*/true)) {
     if (!kv.value().requires_grad()) continue;
     params_.emplace_back(kv.key(), kv.value());
-    size_t k = 0;
-    bool placed = false;
-    for (auto& [prefix, mult] : opt.lr_mults) {
-      if (!prefix.empty() && kv.key().rfind(prefix, 0) == 0) {
-        extra[k].push_back(kv.value());
-        placed = true;
-        break;
-      }
-      ++k;
+    if (const int k = extra_group(kv.key()); k >= 0) {
+      extra[k].push_back(kv.value());
+      continue;
     }
-    if (placed) continue;
     const bool is_enc = !opt.encoder_prefix.empty() && kv.key().rfind(opt.encoder_prefix, 0) == 0;
     (is_enc ? enc : rest).push_back(kv.value());
   }

@@ -3,8 +3,8 @@
 // * AdamW (torch defaults β (0.9, 0.999), ε 1e-8) with two parameter groups: the image encoder
 //   (parameter names starting with `encoder_prefix`, default "_backbone.encoder.") at
 //   lr·encoder_lr_mult, everything else at lr. Unlike the official code, the multiplier really
-//   applies (there it matched no parameter). `lr_mults` adds groups by name prefix. Frozen parameters (requires_grad false, e.g.
-//   `plan_anchor`) are left out. Weight decay is decoupled (AdamW) and applies to every group.
+//   applies (there it matched no parameter). `lr_mults` adds groups by name prefix. Frozen
+//   parameters (requires_grad false, e.g. `plan_anchor`) are left out. Weight decay is decoupled (AdamW) and applies to every group.
 // * Schedules, stepped per epoch (epoch e counts from 0 and uses lr(e)):
 //   - "warmup_cos" (official WarmupCosLR): lr(e) = base·(e+1)/W for e < W, else
 //     min_lr + ½(base − min_lr)(1 + cos(π(e − W)/(E − W))), W = warmup_epochs, E = cosine_epochs
