@@ -23,3 +23,8 @@ diff_ffn: 256
 agent_mlp_hidden: 128
 bev_h: 64
 bev_w: 128
+# Speed (~10 m/s) /10, so that the command one-hot and the accelerations (~1) are not drowned in
+# the status token: without it prix-tiny ignored the lateral acceleration entirely (same plan with
+# a_y zeroed) and followed curves worse than the blind MLP (docs/training.md). Folds into
+# _status_encoding.weight for export (PrixModel::fold_status_scale); the official prix has none.
+status_scale: [1, 1, 1, 1, 0.1, 0.1, 1, 1]

@@ -12,11 +12,14 @@
 #    the speed (~10 m/s) while the command one-hot and lateral acceleration are ~1; Adam moves a
 #    weight by at most ~lr per step, so in 1k steps the command never grew into the status token
 #    and prix-tiny planned the same path for "left" and "right" (docs/training.md). With the
-#    multiplier it follows the command.
-epochs: 18
+#    multiplier it follows the command. (prix-tiny.yaml's status_scale does the same for the
+#    lateral acceleration, which the multiplier alone did not reach.)
+#  * 24 epochs: what the 15-minute demo budget affords at ~28 samples/s (held-out PDMS 78.1 at
+#    18 epochs, 78.8 at 24).
+epochs: 24
 batch_size: 8
 seed: 0
-val_every_epochs: 6
+val_every_epochs: 8
 checkpoint_every_epochs: 1
 log_every_steps: 5
 max_steps_per_epoch: 0

@@ -1,5 +1,7 @@
 #include "prix/model/config.h"
 
+#include <cmath>
+#include <cstdio>
 #include <sstream>
 
 #include "prix/core/atomic_file.h"
@@ -25,6 +27,13 @@ void ModelConfig::validate(const std::string& src) const {
       if (c % cart_heads) throw ConfigError(src, "cart_heads", "must divide every stage width");
   if (cart_pool_h * cart_pool_w <= 0) throw ConfigError(src, "cart_pool_h", "must be positive");
   if (d_model % tf_heads || d_model % diff_heads) throw ConfigError(src, "d_model", "must be divisible by the head counts");
+  if (!status_scale.empty()) {
+    if ((int)status_scale.size() != status_dim)
+      throw ConfigError(src, "status_scale", "needs status_dim (" + std::to_string(status_dim) + ") values, got " +
+                                                 std::to_string(status_scale.size()));
+    for (double v : status_scale)
+      if (!(std::isfinite(v) && v > 0)) throw ConfigError(src, "status_scale", "values must be finite and > 0");
+  }
 }
 
 ModelConfig model_config_from_yaml(const std::string& yaml, const std::string& source) {
@@ -54,6 +63,7 @@ ModelConfig model_config_from_yaml(const std::string& yaml, const std::string& s
   r.get("tf_layers", c.tf_layers, 1, 24);
   r.get("num_agents", c.num_agents, 1, 256);
   r.get("status_dim", c.status_dim, 1, 64);
+  r.get("status_scale", c.status_scale);
   r.get("bev_classes", c.bev_classes, 2, 64);
   r.get("bev_h", c.bev_h, 4, 1024);
   r.get("bev_w", c.bev_w, 4, 1024);
@@ -87,6 +97,15 @@ std::string ModelConfig::to_yaml() const {
     << "\nnum_anchors: " << num_anchors << "\ndiff_layers: " << diff_layers << "\ndiff_heads: " << diff_heads
     << "\ndiff_ffn: " << diff_ffn << "\ndiff_dropout: " << diff_dropout << "\nagent_mlp_hidden: " << agent_mlp_hidden
     << "\n";
+  if (!status_scale.empty()) {
+    o << "status_scale: [";
+    char buf[32];
+    for (size_t i = 0; i < status_scale.size(); ++i) {
+      std::snprintf(buf, sizeof buf, "%.9g", status_scale[i]);
+      o << (i ? ", " : "") << buf;
+    }
+    o << "]\n";
+  }
   return o.str();
 }
 

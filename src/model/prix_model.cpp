@@ -61,6 +61,20 @@ PrixModelImpl::PrixModelImpl(const ModelConfig& c) : cfg_(c) {
                                                                torch::nn::LayerNorm(torch::nn::LayerNormOptions({E}))));
 }
 
+torch::Tensor PrixModelImpl::scaled_status(const torch::Tensor& status) const {
+  if (cfg_.status_scale.empty()) return status;
+  auto scale = torch::tensor(cfg_.status_scale, torch::kDouble).to(status.options());
+  return status * scale;
+}
+
+void PrixModelImpl::fold_status_scale() {
+  if (cfg_.status_scale.empty()) return;
+  torch::NoGradGuard ng;
+  torch::Tensor w = is_ego_status_mlp() ? _mlp[0]->as<torch::nn::Linear>()->weight : _status_encoding->weight;
+  w.mul_(torch::tensor(cfg_.status_scale, torch::kDouble).to(w.options()).unsqueeze(0));
+  cfg_.status_scale.clear();
+}
+
 PrixModelImpl::Encoded PrixModelImpl::encode(const torch::Tensor& camera, const torch::Tensor& status) {
   TORCH_CHECK(status.dim() == 2 && status.size(1) == cfg_.status_dim, "status_feature must be [B,", cfg_.status_dim,
               "], got ", status.sizes());
@@ -73,7 +87,7 @@ PrixModelImpl::Encoded PrixModelImpl::encode(const torch::Tensor& camera, const 
   e.c5 = bb.c5;
   const int64_t h5 = bb.c5.size(2), w5 = bb.c5.size(3);
   auto tokens = _bev_downscale(bb.c5).flatten(2).permute({0, 2, 1});  // [B,h5*w5,E]
-  auto st = _status_encoding(status);
+  auto st = _status_encoding(scaled_status(status));
   e.keyval = torch::cat({tokens, st.unsqueeze(1)}, 1) + _keyval_embedding->weight.unsqueeze(0);
   // Fold the visual tokens (index embedding included) back to a map, upsample to P3, fuse.
   auto folded = e.keyval.index({Slice(), Slice(0, -1)}).permute({0, 2, 1}).contiguous().view({B, -1, h5, w5});
@@ -95,7 +109,7 @@ PrixOutputs PrixModelImpl::forward(const torch::Tensor& camera, const torch::Ten
   PrixOutputs out;
   if (is_ego_status_mlp()) {  // blind baseline: the camera is ignored
     TORCH_CHECK(status.dim() == 2 && status.size(1) == cfg_.status_dim, "status_feature must be [B,", cfg_.status_dim, "]");
-    out.trajectory = _mlp->forward(status).view({status.size(0), cfg_.num_poses, 3});
+    out.trajectory = _mlp->forward(scaled_status(status)).view({status.size(0), cfg_.num_poses, 3});
     out.trajectory_modes = out.trajectory.unsqueeze(1);
     out.trajectory_scores = torch::zeros({status.size(0), 1}, status.options());
     return out;

@@ -64,6 +64,7 @@ void leader(const Actor& me, size_t self, const std::vector<Actor>& all, const N
     if (i == self) continue;
     const Actor& o = all[i];
     if (o.kind == Actor::Ped && !o.moving() && o.start_t > t + 4) continue;
+    if (o.hazard && t < me.aware_t) continue;
     const double dx = o.center.x - me.center.x, dy = o.center.y - me.center.y;
     if (dx * dx + dy * dy > 90 * 90) continue;
     geom::Projection pr = me.path.project({o.center.x, o.center.y});
@@ -106,6 +107,7 @@ void leader(const Actor& me, size_t self, const std::vector<Actor>& all, const N
     if (it == net.phase.end()) continue;
     const double ds = s0 - fs;
     if (ds < -0.5 || ds > 90) continue;
+    if (t < me.aware_t) continue;
     bool red = lights.red(it->second, t);
     if (!red && me.kind == Actor::Ego && it->second == 0 && t < lights.g0 + lights.ego_reaction_s && t >= lights.g0)
       red = true;  // reaction time after the light turns green

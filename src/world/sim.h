@@ -29,6 +29,12 @@ struct Actor {
   double v0 = 12, T = 1.4, amax = 1.6, b = 2.0, s0 = 2.5, alat = 2.5;
   double brake_t = 1e9, brake_decel = 0, brake_v = 0;
   double start_t = -1e9;   // pedestrians wait until then
+  // The scenario's hazard (stopped lead, red-light queue, crossing pedestrians). The expert ego
+  // ignores hazards, and red lights, before its `aware_t`: a driver notices them late rather than
+  // braking from 60 m out, so the ego status at the current frame (t = 0) does not already show
+  // the reaction that only the cameras can justify (issue 3: a blind planner must not solve it).
+  bool hazard = false;
+  double aware_t = -1e9;   // ego only
   geom::Pose2 pose;        // static objects: centre
   std::set<std::string> committed;
   // derived each step

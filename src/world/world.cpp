@@ -290,6 +290,18 @@ Actor make_ego(const Path& p, double s, double v, double v0) {
   return e;
 }
 
+// When the expert notices the scenario's hazard: around the current frame (t = 0), so that the
+// status at t = 0 mostly shows the ego before its reaction.
+double aware_time(Rng& r) { return r.u(-0.4, 0.6); }
+
+// Distance the ego covers from t = -1.5 until it reacts (cruising, gaining speed towards the
+// limit at up to 1.4 m/s^2) plus a comfortable (2.2 m/s^2) stop from that speed.
+double reaction_room(double v, double limit, double t_react) {
+  const double dt = t_react - kT0;
+  const double v_react = std::min(limit, v + 1.4 * dt);
+  return dt * 0.5 * (v + v_react) + v_react * v_react / (2 * 2.2);
+}
+
 void scn_road(Setup& su, Rng& r, const std::string& kind) {
   const bool curvy = kind == "lane_follow" ? r.p(0.75) : (kind == "car_following" ? r.p(0.35) : r.p(0.15));
   const bool lc_obstacle = kind == "obstacle" && r.p(0.75);
@@ -316,13 +328,18 @@ void scn_road(Setup& su, Rng& r, const std::string& kind) {
       lead.v0 = lead.brake_v;
     }
   } else if (kind == "stopped_lead") {
-    const double D = r.u(14, 45);
-    v_e = std::min(rs.limit * r.u(0.5, 0.95), std::sqrt(2 * 1.8 * std::max(D - 9, 2.0)));
+    // The ego notices the queue at aware_t, D_react metres from it (front to rear), with room to
+    // stop comfortably from the speed it has gained by then.
+    v_e = std::min(rs.limit * r.u(0.5, 0.95), 13.0);
+    const double t_react = aware_time(r);
+    const double D = r.u(10, 30) + reaction_room(v_e, rs.limit, t_react);
     su.actors.push_back(make_ego(epath, s_e, v_e, rs.limit));
+    su.actors[0].aware_t = t_react;
     double s = s_e + 4.049 + D;
     for (int n = r.i(1, 3); n > 0; --n) {
       Actor& c = add_car(su, r, lane, s + 2.5, 0, 0);
       c.s = s + c.length / 2;
+      c.hazard = true;
       s = c.s + c.length / 2 + r.u(2, 4);
     }
     if (rd.fwd.size() > 1 && r.p(0.5)) {  // jammed neighbour lane
@@ -376,9 +393,11 @@ void scn_road(Setup& su, Rng& r, const std::string& kind) {
     }
     (void)p;
   } else if (kind == "pedestrian_crossing") {
-    const double D = r.u(22, 55);
     v_e = std::min(rs.limit * r.u(0.5, 0.85), 11.0);
+    const double t_react = aware_time(r);
+    const double D = r.u(12, 35) + reaction_room(v_e, rs.limit, t_react);
     su.actors.push_back(make_ego(epath, s_e, v_e, rs.limit));
+    su.actors[0].aware_t = t_react;
     const Path ref = path_from_line(rd.ref);
     const double s_cw = geom::project(rd.ref, {lane.pose(s_e + 4.049 + D).x, lane.pose(s_e + 4.049 + D).y}).s;
     const double hw = 2.0;
@@ -399,6 +418,7 @@ void scn_road(Setup& su, Rng& r, const std::string& kind) {
       Vec2 b{q.x - l1 * std::sin(q.heading), q.y + l1 * std::cos(q.heading)};
       Polyline line = from_right ? Polyline{a, b} : Polyline{b, a};
       add_ped(su, r, line, r.u(1.0, 1.6), t_first + i * r.u(0.3, 1.2));
+      su.actors.back().hazard = true;
     }
   } else {  // lane_follow
     su.actors.push_back(make_ego(epath, s_e, v_e, rs.limit));
@@ -434,8 +454,14 @@ void scn_junction(Setup& su, Rng& r, const std::string& kind) {
     const double m = r.u();
     mode = m < 0.55 ? Approach : (m < 0.8 ? Waiting : JustGreen);
   }
-  if (mode == Approach) {
-    d_line = kind == "red_light" ? r.u(10, 40) : r.u(2, 22);
+  double t_react = -1e9;
+  if (mode == Approach && kind == "red_light") {
+    // The ego notices the red light (and any queue at it) at t_react.
+    v_e = r.u(5, 11);
+    t_react = aware_time(r);
+    d_line = r.u(4, 20) + reaction_room(v_e, jo.speed_mps, t_react);
+  } else if (mode == Approach) {
+    d_line = r.u(2, 22);
     v_e = std::min(r.u(5, 11), std::sqrt(2 * 2.2 * std::max(d_line - 4, 1.0)));
   } else {
     d_line = r.u(1.0, 1.4);  // where IDM holds the ego before the line
@@ -456,6 +482,7 @@ void scn_junction(Setup& su, Rng& r, const std::string& kind) {
   const double s_line = ep.pieces[1].first;
   const double s_e = s_line - 4.049 - d_line;
   su.actors.push_back(make_ego(ep, s_e, v_e, jo.speed_mps));
+  su.actors[0].aware_t = t_react;
   // Lights.
   if (kind == "red_light") {
     if (mode == JustGreen) su.lights.g0 = r.u(-1.3, -0.3), su.lights.g1 = 100;
@@ -470,6 +497,7 @@ void scn_junction(Setup& su, Rng& r, const std::string& kind) {
     for (int n = r.i(1, 2); n > 0; --n) {
       Actor& c = add_car(su, r, ep, s, 0, jo.speed_mps);
       c.s = s - c.length / 2;
+      c.hazard = true;
       if (c.s - c.length / 2 < s_e + 4.049 + 12.0) {  // keep room for the ego to stop behind
         su.actors.pop_back();
         break;

@@ -185,6 +185,56 @@ TEST(Forward, FastPathEqualsFaithfulPath) {
   EXPECT_TRUE(torch::allclose(a.trajectory_scores, b.trajectory_scores, 1e-6, 1e-6));
 }
 
+// status_scale is a reparameterisation: with the factors folded into the first status layer's
+// weight columns the model computes the same outputs (prix and the blind MLP), and the folded
+// model is the official parameterisation again (no scale left).
+TEST(StatusScale, FoldingIntoTheWeightsGivesTheSameOutputs) {
+  for (const char* name : {"prix-tiny", "ego-status-mlp"}) {
+    ModelConfig c = preset(name);
+    c.status_scale = {1, 2, 0.5, 1, 0.1, 0.1, 3, 0.25};
+    PrixModel m(c);
+    m->eval();
+    torch::manual_seed(4);
+    auto cam = torch::rand({2, 3, c.image_h, c.image_w});
+    auto st = torch::randn({2, 8}) * 5;
+    torch::NoGradGuard g;
+    auto a = m->forward(cam, st);
+    // By hand: scaling the input by s is the same as an unscaled model on s * status.
+    ModelConfig plain = c;
+    plain.status_scale.clear();
+    PrixModel u(plain);
+    u->eval();
+    auto src = m->named_parameters(), dst = u->named_parameters();
+    for (auto& p : src) dst[p.key()].copy_(p.value());
+    auto s = torch::tensor(std::vector<double>{1, 2, 0.5, 1, 0.1, 0.1, 3, 0.25}).to(torch::kFloat);
+    auto b = u->forward(cam, st * s);
+    EXPECT_TRUE(torch::allclose(a.trajectory, b.trajectory, 1e-5, 1e-5)) << name;
+    m->fold_status_scale();
+    EXPECT_TRUE(m->config().status_scale.empty());
+    auto f = m->forward(cam, st);
+    EXPECT_TRUE(torch::allclose(a.trajectory, f.trajectory, 1e-4, 1e-4)) << name;
+    // A scale that is not all ones really changes the function of the same weights.
+    auto n = u->forward(cam, st);
+    EXPECT_FALSE(torch::allclose(a.trajectory, n.trajectory, 1e-3, 1e-3)) << name;
+  }
+}
+
+TEST(StatusScale, ConfigRoundTripAndBadValues) {
+  ModelConfig c = preset("prix-tiny");
+  c.status_scale = {1, 1, 1, 1, 0.1, 0.1, 1, 1};
+  ModelConfig r = model_config_from_yaml(c.to_yaml(), "round trip");
+  EXPECT_EQ(r.status_scale, c.status_scale);
+  EXPECT_EQ(preset("prix").to_yaml().find("status_scale"), std::string::npos);  // official: none
+  ModelConfig unscaled = preset("prix-tiny");
+  unscaled.status_scale.clear();
+  const std::string base = unscaled.to_yaml();
+  EXPECT_TRUE(model_config_from_yaml(base, "t").status_scale.empty());
+  EXPECT_THROW(model_config_from_yaml(base + "status_scale: [1, 2]\n", "t"), ConfigError);
+  EXPECT_THROW(model_config_from_yaml(base + "status_scale: [1, 1, 1, 1, 0, 1, 1, 1]\n", "t"), ConfigError);
+  EXPECT_THROW(model_config_from_yaml(base + "status_scale: [1, 1, 1, 1, .nan, 1, 1, 1]\n", "t"), ConfigError);
+  EXPECT_THROW(model_config_from_yaml(base + "status_scale: fast\n", "t"), ConfigError);
+}
+
 TEST(Training, EveryTrainableParameterReceivesAGradient) {
   PrixModel m(preset("prix"));
   m->train();

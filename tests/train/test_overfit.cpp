@@ -44,7 +44,9 @@ TEST(Overfit, EightScenesLossDropsByNinetyPercent) {
   fo.timesteps = torch::zeros({8}, torch::kLong);
   fo.noise_tensor = torch::zeros({8, cfg.num_anchors, cfg.num_poses, 2});
   double first = 0, last = 0;
-  for (int step = 0; step < 150; ++step) {
+  // ~120 steps without the preset's status_scale, ~160 with it (speed /10 starts the fit of the
+  // eight speeds slower); the budget leaves room for both.
+  for (int step = 0; step < 300; ++step) {
     auto out = m->forward(batch.camera, batch.status, fo);
     auto terms = train::compute_losses(out, batch.targets, m->anchors(), lc);
     terms.total.backward();

@@ -109,6 +109,30 @@ TEST(Scenarios, KindsShowTheirBehaviour) {
   EXPECT_GT(frac("lane_follow", [](const scene::Scene& s) { return std::abs(s.future_trajectory(8).back().y) > 1.0; }), 0.25);
 }
 
+// Issue 3: a status-only planner must not be able to solve the catalogue. In the hazard kinds the
+// expert notices the hazard around the current frame, so among the scenes where it later slows
+// down, the status at t = 0 mostly does not show braking yet (it did in 92% of stopped_lead scenes
+// when the expert braked from 60 m out).
+TEST(Scenarios, CurrentStatusDoesNotGiveAwayTheHazard) {
+  WorldConfig cfg;
+  GenerateOptions opt;
+  opt.render = false;
+  for (const char* kind : {"stopped_lead", "pedestrian_crossing", "red_light"}) {
+    opt.scenario = kind;
+    int slows = 0, not_braking_yet = 0;
+    for (int i = 0; i < 40; ++i) {
+      const scene::Scene s = generate_scene(cfg, 7000 + i, opt);
+      double vmin = 1e9;
+      for (size_t k = s.current_index + 1; k < s.ego.size(); ++k) vmin = std::min(vmin, s.ego[k].vx);
+      if (s.current().vx < 1.0 || vmin > 0.7 * s.current().vx) continue;  // standing, or not slowing
+      ++slows;
+      if (s.current().ax > -0.3) ++not_braking_yet;
+    }
+    ASSERT_GE(slows, 15) << kind;
+    EXPECT_GT((double)not_braking_yet / slows, 0.7) << kind << ": " << not_braking_yet << "/" << slows;
+  }
+}
+
 TEST(World, DeterministicAndSeedSensitive) {
   WorldConfig cfg;
   scene::Scene a = generate_scene(cfg, 4242), b = generate_scene(cfg, 4242), c = generate_scene(cfg, 4243);

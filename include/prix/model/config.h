@@ -34,6 +34,12 @@ struct ModelConfig {
   int tf_layers = 3;
   int num_agents = 30;
   int status_dim = 8;
+  // Fixed per-entry factors applied to the status vector before `_status_encoding`; empty = none
+  // (the official model). Not a new function class (it folds into the encoder's weight columns,
+  // `fold_status_scale`), but it changes how fast Adam can grow each column's effect: raw speed
+  // (~10 m/s) otherwise drowns the command and lateral acceleration (~1) for the first thousands
+  // of steps (docs/training.md).
+  std::vector<double> status_scale;
   // BEV semantic head
   int bev_classes = 7;
   int bev_h = 128, bev_w = 256;

@@ -70,7 +70,13 @@ class PrixModelImpl : public torch::nn::Module {
 
   bool is_ego_status_mlp() const { return cfg_.architecture == "ego_status_mlp"; }
 
+  // Multiplies config().status_scale into the weight columns of the first layer that reads the
+  // status and clears it: the same function, in the official parameterisation (for export).
+  void fold_status_scale();
+
  private:
+  // The status vector times config().status_scale (unchanged when that is empty).
+  torch::Tensor scaled_status(const torch::Tensor& status) const;
   ModelConfig cfg_;
 };
 TORCH_MODULE(PrixModel);
