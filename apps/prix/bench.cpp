@@ -38,13 +38,13 @@ prix::app::Verb v("bench", "benchmark the planner runtime (latency, FPS, GFLOPs,
     if (o->train) {
       set_threads(o->threads);
       auto m = app::make_model(o->model, o->weights, nullptr);
-      auto r = train::benchmark_train_step(m, o->batch, o->iters, o->warmup);
+      auto r = train::benchmark_train_step(m, o->batch, o->iters, o->warmup, o->precision);
       if (o->json)
-        std::printf("{\"model\": \"%s\", \"mode\": \"train\", \"batch\": %d, \"threads\": %d, \"step_ms\": {\"min\": %.3f, \"p50\": %.3f}, \"samples_per_s\": %.3f}\n",
-                    m->config().name.c_str(), r.batch, torch::get_num_threads(), r.min_ms, r.p50_ms, r.samples_per_s);
+        std::printf("{\"model\": \"%s\", \"mode\": \"train\", \"precision\": \"%s\", \"batch\": %d, \"threads\": %d, \"step_ms\": {\"min\": %.3f, \"p50\": %.3f}, \"samples_per_s\": %.3f}\n",
+                    m->config().name.c_str(), o->precision.c_str(), r.batch, torch::get_num_threads(), r.min_ms, r.p50_ms, r.samples_per_s);
       else
-        std::printf("train step of %s, batch %d, %d threads: min %.1f ms, p50 %.1f ms, %.2f samples/s (random in-memory batches, no data loading)\n",
-                    m->config().name.c_str(), r.batch, torch::get_num_threads(), r.min_ms, r.p50_ms, r.samples_per_s);
+        std::printf("train step of %s, %s, batch %d, %d threads: min %.1f ms, p50 %.1f ms, %.2f samples/s (random in-memory batches, no data loading)\n",
+                    m->config().name.c_str(), o->precision.c_str(), r.batch, torch::get_num_threads(), r.min_ms, r.p50_ms, r.samples_per_s);
       return 0;
     }
     infer::Planner planner(app::make_model(o->model, o->weights, nullptr), po);

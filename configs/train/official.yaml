@@ -6,7 +6,7 @@ val_every_epochs: 1
 checkpoint_every_epochs: 1
 log_every_steps: 10
 max_steps_per_epoch: 0
-mixed_precision: true    # Lightning "16-mixed"; only where the device supports it (CUDA)
+mixed_precision: true    # Lightning "16-mixed" (fp16 + loss scaling); here bf16 autocast, CPU or CUDA
 anchors: ""
 optimizer:
   lr: 6.0e-4

@@ -1,11 +1,11 @@
 #include "prix/infer/planner.h"
 
-#include <ATen/autocast_mode.h>
 #include <torch/torch.h>
 
 #include "prix/core/error.h"
 #include "prix/core/safetensors.h"
 #include "prix/model/weights.h"
+#include "prix/torchutil/autocast.h"
 #include "prix/torchutil/runtime.h"
 
 namespace prix::infer {
@@ -65,20 +65,8 @@ PlanResult Planner::plan(const torch::Tensor& camera, const torch::Tensor& statu
   auto run = [&] {
     auto cam = camera.to(device_, torch::kFloat32);
     auto st = status.to(device_, torch::kFloat32);
-    if (opts_.precision == "fp32") return model_->forward(cam, st, fo);
-    // Autocast for conv/matmul; the rest stays float32.
-    const bool cuda = device_.is_cuda();
-    if (cuda) {
-      at::autocast::set_enabled(true);
-      at::autocast::set_autocast_gpu_dtype(opts_.precision == "fp16" ? at::kHalf : at::kBFloat16);
-    } else {
-      at::autocast::set_cpu_enabled(true);
-      at::autocast::set_autocast_cpu_dtype(at::kBFloat16);
-    }
+    AutocastScope amp(device_, opts_.precision);  // conv/matmul in bf16/fp16, the rest float32
     auto out = model_->forward(cam, st, fo);
-    if (cuda) at::autocast::set_enabled(false);
-    else at::autocast::set_cpu_enabled(false);
-    at::autocast::clear_cache();
     return out;
   };
   model::PrixOutputs out;

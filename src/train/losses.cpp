@@ -151,8 +151,27 @@ torch::Tensor bev_semantic_loss(const torch::Tensor& logits, const torch::Tensor
   return F::cross_entropy(logits, labels.to(torch::kLong));
 }
 
-LossTerms compute_losses(const model::PrixOutputs& out, const model::PrixTargets& tgt, const torch::Tensor& anchors,
+namespace {
+// Losses are computed in float32 whatever precision the forward ran in (mixed precision gives
+// bf16/fp16 head outputs); float32 and float64 outputs pass unchanged.
+model::PrixOutputs as_float32(const model::PrixOutputs& o) {
+  auto f = [](const torch::Tensor& x) {
+    const bool half = x.defined() && (x.scalar_type() == torch::kBFloat16 || x.scalar_type() == torch::kHalf);
+    return half ? x.to(torch::kFloat) : x;  // float64 (tests) stays float64
+  };
+  model::PrixOutputs r = o;
+  for (auto* x : {&r.trajectory, &r.trajectory_modes, &r.trajectory_scores, &r.agent_states, &r.agent_labels,
+                  &r.bev_semantic_map})
+    *x = f(*x);
+  for (auto& x : r.layer_trajectories) x = f(x);
+  for (auto& x : r.layer_scores) x = f(x);
+  return r;
+}
+}  // namespace
+
+LossTerms compute_losses(const model::PrixOutputs& out_any, const model::PrixTargets& tgt, const torch::Tensor& anchors,
                          const LossConfig& cfg) {
+  const model::PrixOutputs out = as_float32(out_any);
   LossTerms t;
   TORCH_CHECK(tgt.trajectory.defined(), "compute_losses: targets have no trajectory");
   const auto zero = torch::zeros({}, tgt.trajectory.options());

@@ -7,12 +7,13 @@
 #include <cstdio>
 #include <cstdlib>
 
+#include "prix/torchutil/autocast.h"
 #include "prix/train/losses.h"
 #include "prix/train/optim.h"
 
 namespace prix::train {
 
-TrainBenchResult benchmark_train_step(model::PrixModel& m, int batch, int iters, int warmup) {
+TrainBenchResult benchmark_train_step(model::PrixModel& m, int batch, int iters, int warmup, const std::string& precision) {
   const auto& c = m->config();
   torch::manual_seed(0);
   auto cam = torch::rand({batch, 3, c.image_h, c.image_w});
@@ -33,7 +34,11 @@ TrainBenchResult benchmark_train_step(model::PrixModel& m, int batch, int iters,
     using C = std::chrono::steady_clock;
     auto ms_since = [](C::time_point a) { return std::chrono::duration<double, std::milli>(C::now() - a).count(); };
     auto t0 = C::now();
-    auto out = m->forward(cam, st);
+    model::PrixOutputs out;
+    {
+      AutocastScope amp(cam.device(), precision);
+      out = m->forward(cam, st);
+    }
     const double f = ms_since(t0);
     auto terms = compute_losses(out, t, m->anchors(), lc);
     const double l = ms_since(t0) - f;

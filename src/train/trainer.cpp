@@ -14,6 +14,7 @@
 #include "prix/infer/batch_predict.h"
 #include "prix/model/prix_model.h"
 #include "prix/model/weights.h"
+#include "prix/torchutil/autocast.h"
 #include "prix/torchutil/runtime.h"
 #include "prix/train/anchors.h"
 #include "prix/train/checkpoint.h"
@@ -116,15 +117,21 @@ TrainRunResult run_training(const TrainRunOptions& opt) {
   TrainRunResult res;
   LoopHooks hooks;
   if (tcfg.data.prefetch_batches > 0) hooks.prefetch = [&](const std::vector<size_t>& idx) { loader.prefetch(idx); };
-  if (tcfg.mixed_precision && dist->is_main())
-    log_warn("mixed_precision: not implemented yet (CUDA autocast); training in float32");
+  // Mixed precision: autocast bf16 on CPU (fast where the CPU has AVX-512 BF16) and CUDA; the
+  // losses, the backward's accumulation and the AdamW update stay float32.
+  const std::string precision = tcfg.mixed_precision ? "bf16" : "fp32";
+  if (tcfg.mixed_precision && dist->is_main()) log_info("mixed precision: autocast bf16 for the forward");
   hooks.compute = [&](const std::vector<size_t>& idx) {
     auto b = loader.get(idx);
     m->train();
     model::ForwardOptions fo;
     if (tcfg.diffusion_t_max != 50 && m->diffusion_head)
       fo.timesteps = torch::randint(0, tcfg.diffusion_t_max, {(int64_t)idx.size()}, torch::kLong);
-    auto out = m->forward(b.camera, b.status, fo);
+    model::PrixOutputs out;
+    {
+      AutocastScope amp(b.camera.device(), precision);
+      out = m->forward(b.camera, b.status, fo);
+    }
     return compute_losses(out, b.targets, anchors, tcfg.loss);
   };
   hooks.end_of_epoch = [&](int epoch) {

@@ -81,6 +81,27 @@ TEST(Planner, MainModelOptimisedRuntimeMatchesFaithful) {
       << (got.trajectory - want.trajectory).abs().max().item<float>();
 }
 
+// Mixed precision on CPU (autocast bf16, e.g. `prix bench --precision bf16`): every preset with
+// a different head runs, and the plan stays close to the float32 plan of the same weights.
+TEST(Planner, Bf16OnCpuRunsAndStaysCloseToFloat32) {
+  for (const char* name : {"prix-tiny", "prix-mlp", "ego-status-mlp"}) {
+    auto cfg = preset(name);
+    auto base = make(cfg, 6);
+    torch::manual_seed(13);
+    auto cam = torch::rand({2, 3, cfg.image_h, cfg.image_w});
+    auto st = torch::tensor({{0.f, 1.f, 0.f, 0.f, 7.5f, 0.f, 0.3f, 0.2f}, {1.f, 0.f, 0.f, 0.f, 3.f, 0.f, -1.f, 0.f}});
+    auto want = infer::Planner(clone(base), infer::PlannerOptions()).plan(cam, st);
+    auto o = infer::PlannerOptions();
+    o.precision = "bf16";
+    auto got = infer::Planner(clone(base), o).plan(cam, st);
+    ASSERT_EQ(got.trajectory.scalar_type(), torch::kFloat) << name;
+    // All modes, not the argmax one: near-tied scores of random weights may flip the choice.
+    const float scale = want.modes.abs().max().item<float>();
+    const float diff = (got.modes - want.modes).abs().max().item<float>();
+    EXPECT_LT(diff, 0.05f * scale + 0.05f) << name << ": max diff " << diff << " of " << scale;
+  }
+}
+
 TEST(Planner, BadInputsAreRejected) {
   auto cfg = preset("prix-tiny");
   model::PrixModel m(cfg);

@@ -13,6 +13,7 @@
 #include "prix/model/weights.h"
 #include "prix/train/checkpoint.h"
 #include "prix/train/losses.h"
+#include "prix/torchutil/autocast.h"
 #include "prix/train/optim.h"
 
 using namespace prix;
@@ -103,4 +104,67 @@ TEST(ModelLosses, TinyModelTrainsAndCheckpoints) {
   ASSERT_EQ(a.size(), b.size());
   for (size_t i = 0; i < a.size(); ++i) EXPECT_TRUE(torch::equal(a[i].second, b[i].second)) << a[i].first;
   std::filesystem::remove_all(dir);
+}
+
+// mixed_precision: true trains the forward under bf16 autocast. On the same weights and inputs
+// the bf16 losses match the float32 ones to bf16 accuracy, the gradient points the same way,
+// and a few bf16 steps reduce the loss as float32 steps do.
+TEST(ModelLosses, Bf16AutocastStepAgreesWithFloat32) {
+  const auto cfg = model::load_model_config(std::string(PRIX_SOURCE_DIR) + "/configs/model/prix-tiny.yaml");
+  const Sample s = make_sample(cfg, 2);
+  train::LossConfig lc;
+  model::ForwardOptions fo;
+  fo.timesteps = torch::zeros({2}, torch::kLong);
+  fo.noise_tensor = torch::zeros({2, cfg.num_anchors, cfg.num_poses, 2});
+  auto loss_and_grad = [&](model::PrixModel& m, const std::string& precision) {
+    m->zero_grad();
+    model::PrixOutputs out;
+    {
+      AutocastScope amp(torch::kCPU, precision);
+      out = m->forward(s.cam, s.status, fo);
+    }
+    auto terms = train::compute_losses(out, s.tgt, m->anchors(), lc);
+    EXPECT_EQ(terms.total.scalar_type(), torch::kFloat) << precision;
+    terms.total.backward();
+    std::vector<torch::Tensor> g;
+    for (auto& p : m->parameters())
+      if (p.requires_grad() && p.grad().defined()) g.push_back(p.grad().flatten());
+    return std::make_pair(terms.total.item<double>(), torch::cat(g));
+  };
+  torch::manual_seed(3);
+  model::PrixModel a(cfg);
+  a->train();
+  for (auto& mod : a->modules())  // dropout off: the same function in both precisions
+    if (auto* d = mod->as<torch::nn::DropoutImpl>()) d->options.p(0.0);
+  auto [l32, g32] = loss_and_grad(a, "fp32");
+  auto [l16, g16] = loss_and_grad(a, "bf16");
+  EXPECT_NEAR(l16, l32, 0.02 * l32);
+  EXPECT_NE(l16, l32);  // bf16 really ran
+  const double cos = (g32 * g16).sum().item<double>() / (g32.norm() * g16.norm()).item<double>();
+  EXPECT_GT(cos, 0.95);
+  // Training: from the same weights, 16 bf16 steps reduce the loss about as much as 16 float32
+  // steps.
+  auto descend = [&](const std::string& precision) {
+    torch::manual_seed(3);
+    model::PrixModel m(cfg);
+    m->train();
+    for (auto& mod : m->modules())
+      if (auto* d = mod->as<torch::nn::DropoutImpl>()) d->options.p(0.0);
+    train::OptimConfig oc;
+    oc.lr = 1e-3;
+    train::ScheduleConfig sc;
+    sc.type = "constant";
+    train::TrainOptimizer opt(*m, oc, sc, 1);
+    double first = 0, last = 0;
+    for (int it = 0; it < 16; ++it) {
+      last = loss_and_grad(m, precision).first;
+      if (it == 0) first = last;
+      opt.step_micro();
+    }
+    return std::make_pair(first, last);
+  };
+  const auto f32 = descend("fp32"), b16 = descend("bf16");
+  EXPECT_LT(f32.second, 0.7 * f32.first);
+  EXPECT_GT(b16.first - b16.second, 0.8 * (f32.first - f32.second))
+      << "fp32 " << f32.first << " -> " << f32.second << ", bf16 " << b16.first << " -> " << b16.second;
 }

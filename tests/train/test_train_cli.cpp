@@ -45,6 +45,23 @@ TEST(TrainCli, TrainsScoresAndRejectsBadRecipes) {
               "/checkpoints/final.safetensors --out " + (dir / "report").string());
   ASSERT_EQ(e.code, 0) << e.out;
   EXPECT_TRUE(fs::exists(dir / "report" / "summary.json"));
+  // mixed_precision: true trains under bf16 autocast (AVX-512 BF16 or not, CPU autocast runs).
+  {
+    std::ofstream r(dir / "amp.yaml");
+    r << "epochs: 1\nbatch_size: 4\nval_every_epochs: 0\nmax_steps_per_epoch: 2\nlog_every_steps: 1\nmixed_precision: true\nanchors: "
+      << (dir / "a.safetensors").string() << "\nschedule: {type: constant}\ndata: {num_workers: 1}\n";
+  }
+  auto amp = sh(bin + " train --model prix-tiny --train " + (dir / "amp.yaml").string() + " --data " + (dir / "world").string() +
+                " --out " + (dir / "run_amp").string() + " --threads 1");
+  ASSERT_EQ(amp.code, 0) << amp.out;
+  EXPECT_NE(amp.out.find("mixed precision: autocast bf16"), std::string::npos) << amp.out;
+  {
+    std::ifstream m(dir / "run_amp" / "metrics.csv");
+    std::string header, row;
+    std::getline(m, header);
+    ASSERT_TRUE(std::getline(m, row)) << "no metrics row";
+    EXPECT_EQ(row.find("nan"), std::string::npos) << row;
+  }
   // Bad recipe: an unknown key is one clear error line naming the file and the key.
   {
     std::ofstream r(dir / "bad.yaml");

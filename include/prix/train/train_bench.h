@@ -12,6 +12,8 @@ struct TrainBenchResult {
   int batch = 0, iters = 0;
 };
 
-TrainBenchResult benchmark_train_step(model::PrixModel& m, int batch, int iters, int warmup);
+// precision: fp32, or bf16 / fp16 autocast for the forward (as `mixed_precision: true` trains).
+TrainBenchResult benchmark_train_step(model::PrixModel& m, int batch, int iters, int warmup,
+                                      const std::string& precision = "fp32");
 
 }  // namespace prix::train

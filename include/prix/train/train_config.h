@@ -34,7 +34,7 @@ struct TrainConfig {
   int checkpoint_every_epochs = 1;
   int log_every_steps = 10;
   int max_steps_per_epoch = 0;  // 0 = the whole split
-  bool mixed_precision = false;  // autocast where the device supports it (CUDA)
+  bool mixed_precision = false;  // forward under bf16 autocast (CPU or CUDA), losses + AdamW float32
   // Diffusion training noise level: t ~ U{0, ..., diffusion_t_max - 1}. The official head
   // truncates at 50; a smaller value trains on less noisy anchors (a CPU-budget option).
   int diffusion_t_max = 50;
