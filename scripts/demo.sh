@@ -3,5 +3,5 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
-bash scripts/build.sh
+PRIX_TARGETS=prix bash scripts/build.sh  # the command only: the tests are scripts/test.sh's job
 exec build/prix demo "$@"
