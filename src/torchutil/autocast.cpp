@@ -12,29 +12,25 @@
 namespace prix {
 namespace {
 
-// Boxed AutocastCPU kernel: every floating-point tensor argument to float32, then the op itself
-// with autocast excluded (as torch's own fp32-policy kernels do).
+// Boxed AutocastCPU kernel: every bf16/fp16 tensor argument to float32, then the op itself with
+// autocast excluded (as torch's own fp32-policy kernels do).
 void run_in_float32(const c10::OperatorHandle& op, torch::jit::Stack* stack) {
   const auto n = op.schema().arguments().size();
-  auto to_float = [](c10::IValue& v) {
+  for (size_t i = stack->size() - n; i < stack->size(); ++i) {
+    c10::IValue& v = (*stack)[i];
     if (v.isTensor()) {
-      const at::Tensor& t = v.toTensor();
-      if (t.defined() && t.is_floating_point() && t.scalar_type() != at::kFloat) v = t.to(at::kFloat);
+      v = upcast_half(v.toTensor());
     } else if (v.isTensorList()) {
       auto list = v.toTensorList();
-      for (size_t i = 0; i < list.size(); ++i) {
-        at::Tensor t = list[i];
-        if (t.defined() && t.is_floating_point() && t.scalar_type() != at::kFloat) list[i] = t.to(at::kFloat);
-      }
+      for (size_t k = 0; k < list.size(); ++k) list[k] = upcast_half(list[k]);
     }
-  };
-  for (size_t i = stack->size() - n; i < stack->size(); ++i) to_float((*stack)[i]);
+  }
   c10::impl::ExcludeDispatchKeyGuard no_autocast(c10::DispatchKey::AutocastCPU);
   op.callBoxed(stack);
 }
 
-// Ops PRIX uses that LibTorch 1.13's CPU autocast does not cast (found by running every preset
-// under bf16; tests/torchutil/test_autocast.cpp).
+// Ops PRIX uses that LibTorch 1.13's CPU autocast does not cast (found running prix, prix-tiny,
+// prix-mlp and ego-status-mlp under bf16; tests/torchutil/test_autocast.cpp, tests/infer).
 const char* const kFloat32Ops[] = {"aten::layer_norm"};
 
 std::once_flag g_registered;
@@ -50,6 +46,11 @@ void register_cpu_float32_ops() {
 }
 
 }  // namespace
+
+at::Tensor upcast_half(const at::Tensor& t) {
+  const bool half = t.defined() && (t.scalar_type() == at::kBFloat16 || t.scalar_type() == at::kHalf);
+  return half ? t.to(at::kFloat) : t;
+}
 
 AutocastScope::AutocastScope(const c10::Device& device, const std::string& precision) {
   if (precision == "fp32") return;

@@ -2,6 +2,7 @@
 
 #include <torch/torch.h>
 
+#include "prix/torchutil/autocast.h"
 #include "prix/train/hungarian.h"
 
 namespace prix::train {
@@ -155,16 +156,12 @@ namespace {
 // Losses are computed in float32 whatever precision the forward ran in (mixed precision gives
 // bf16/fp16 head outputs); float32 and float64 outputs pass unchanged.
 model::PrixOutputs as_float32(const model::PrixOutputs& o) {
-  auto f = [](const torch::Tensor& x) {
-    const bool half = x.defined() && (x.scalar_type() == torch::kBFloat16 || x.scalar_type() == torch::kHalf);
-    return half ? x.to(torch::kFloat) : x;  // float64 (tests) stays float64
-  };
   model::PrixOutputs r = o;
   for (auto* x : {&r.trajectory, &r.trajectory_modes, &r.trajectory_scores, &r.agent_states, &r.agent_labels,
                   &r.bev_semantic_map})
-    *x = f(*x);
-  for (auto& x : r.layer_trajectories) x = f(x);
-  for (auto& x : r.layer_scores) x = f(x);
+    *x = upcast_half(*x);
+  for (auto& x : r.layer_trajectories) x = upcast_half(x);
+  for (auto& x : r.layer_scores) x = upcast_half(x);
   return r;
 }
 }  // namespace

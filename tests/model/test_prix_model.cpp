@@ -10,6 +10,7 @@
 #include "prix/core/error.h"
 #include "prix/model/prix_model.h"
 #include "prix/model/weights.h"
+#include "../common/no_dropout.h"
 #include "test_model_helpers.h"
 
 using namespace prix;
@@ -275,8 +276,7 @@ TEST(Training, InjectedTimestepsAndNoiseAreReproducible) {
   o.timesteps = torch::tensor({3, 40}, torch::kLong);
   o.noise_tensor = torch::randn({2, 20, 8, 2});
   // Dropout draws randomness too: compare with dropout off.
-  for (auto& mod : m->modules())
-    if (auto* d = mod->as<torch::nn::DropoutImpl>()) d->options.p(0.0);
+  prix::test_support::disable_dropout(*m);
   auto a = m->forward(cam, st, o), b = m->forward(cam, st, o);
   EXPECT_TRUE(torch::equal(a.layer_trajectories[1], b.layer_trajectories[1]));
 }

@@ -56,6 +56,14 @@ TEST(Autocast, ScopeRestoresStateAlsoOnThrow) {
   EXPECT_EQ(torch::layer_norm(x, {8}).scalar_type(), torch::kFloat);
 }
 
+TEST(Autocast, UpcastHalfTouchesOnlyBf16AndFp16) {
+  EXPECT_EQ(upcast_half(torch::zeros({2}, torch::kBFloat16)).scalar_type(), torch::kFloat);
+  EXPECT_EQ(upcast_half(torch::zeros({2}, torch::kHalf)).scalar_type(), torch::kFloat);
+  EXPECT_EQ(upcast_half(torch::zeros({2}, torch::kDouble)).scalar_type(), torch::kDouble);
+  EXPECT_EQ(upcast_half(torch::zeros({2}, torch::kLong)).scalar_type(), torch::kLong);
+  EXPECT_FALSE(upcast_half(torch::Tensor()).defined());
+}
+
 TEST(Autocast, BadPrecisionsAreErrors) {
   EXPECT_THROW(AutocastScope(torch::kCPU, "fp16"), Error);  // fp16 autocast is CUDA-only
   EXPECT_THROW(AutocastScope(torch::kCPU, "int8"), Error);

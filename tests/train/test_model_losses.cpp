@@ -15,6 +15,7 @@
 #include "prix/train/losses.h"
 #include "prix/torchutil/autocast.h"
 #include "prix/train/optim.h"
+#include "../common/no_dropout.h"
 
 using namespace prix;
 
@@ -131,11 +132,15 @@ TEST(ModelLosses, Bf16AutocastStepAgreesWithFloat32) {
       if (p.requires_grad() && p.grad().defined()) g.push_back(p.grad().flatten());
     return std::make_pair(terms.total.item<double>(), torch::cat(g));
   };
-  torch::manual_seed(3);
-  model::PrixModel a(cfg);
-  a->train();
-  for (auto& mod : a->modules())  // dropout off: the same function in both precisions
-    if (auto* d = mod->as<torch::nn::DropoutImpl>()) d->options.p(0.0);
+  // The same initial weights each time, dropout off: the same function in both precisions.
+  auto fresh_model = [&] {
+    torch::manual_seed(3);
+    model::PrixModel m(cfg);
+    m->train();
+    prix::test_support::disable_dropout(*m);
+    return m;
+  };
+  model::PrixModel a = fresh_model();
   auto [l32, g32] = loss_and_grad(a, "fp32");
   auto [l16, g16] = loss_and_grad(a, "bf16");
   EXPECT_NEAR(l16, l32, 0.02 * l32);
@@ -145,11 +150,7 @@ TEST(ModelLosses, Bf16AutocastStepAgreesWithFloat32) {
   // Training: from the same weights, 16 bf16 steps reduce the loss about as much as 16 float32
   // steps.
   auto descend = [&](const std::string& precision) {
-    torch::manual_seed(3);
-    model::PrixModel m(cfg);
-    m->train();
-    for (auto& mod : m->modules())
-      if (auto* d = mod->as<torch::nn::DropoutImpl>()) d->options.p(0.0);
+    model::PrixModel m = fresh_model();
     train::OptimConfig oc;
     oc.lr = 1e-3;
     train::ScheduleConfig sc;

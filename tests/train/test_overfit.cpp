@@ -12,6 +12,7 @@
 #include "prix/model/prix_model.h"
 #include "prix/train/losses.h"
 #include "prix/train/optim.h"
+#include "../common/no_dropout.h"
 
 using namespace prix;
 namespace fs = std::filesystem;
@@ -32,8 +33,7 @@ TEST(Overfit, EightScenesLossDropsByNinetyPercent) {
   torch::manual_seed(0);
   model::PrixModel m(cfg);
   m->train();
-  for (auto& mod : m->modules())  // dropout off: a fixed function to fit
-    if (auto* d = mod->as<torch::nn::DropoutImpl>()) d->options.p(0.0);
+  prix::test_support::disable_dropout(*m);  // a fixed function to fit
   train::OptimConfig oc;
   oc.lr = 3e-3;
   train::ScheduleConfig sc;

@@ -7,11 +7,16 @@
 // found Float"). Creating a scope registers, once, AutocastCPU kernels that run those ops in
 // float32 — what CUDA autocast does for them.
 #pragma once
+#include <ATen/core/Tensor.h>
 #include <c10/core/Device.h>
 
 #include <string>
 
 namespace prix {
+
+// t in float32 if it is bf16 or fp16; anything else (float32, float64, integers, undefined) as
+// it is — the rule torch's own float32-policy autocast kernels apply.
+at::Tensor upcast_half(const at::Tensor& t);
 
 class AutocastScope {
  public:
