@@ -87,6 +87,17 @@ prix_area(data DEPS prix_scene prix_torchutil opencv_core opencv_imgproc opencv_
 prix_area(model DEPS prix_torchutil prix_io)
 prix_area(eval DEPS prix_scene prix_world opencv_core opencv_imgproc opencv_imgcodecs)
 prix_area(viz DEPS prix_scene opencv_core opencv_imgproc opencv_imgcodecs)
+# The HTML report (torch-free): its page template is compiled in from src/report/assets.
+prix_area(report DEPS prix_eval prix_viz)
+set(PRIX_REPORT_ASSETS ${PROJECT_SOURCE_DIR}/src/report/assets)
+add_custom_command(OUTPUT ${CMAKE_BINARY_DIR}/generated/report_assets.cpp
+  COMMAND ${CMAKE_COMMAND} -DASSET_DIR=${PRIX_REPORT_ASSETS} -DOUT=${CMAKE_BINARY_DIR}/generated/report_assets.cpp
+          -P ${PRIX_REPORT_ASSETS}/embed.cmake
+  DEPENDS ${PRIX_REPORT_ASSETS}/embed.cmake ${PRIX_REPORT_ASSETS}/template.html ${PRIX_REPORT_ASSETS}/report.css
+          ${PRIX_REPORT_ASSETS}/report.js
+  COMMENT "Embedding the report page template")
+target_sources(prix_report PRIVATE ${CMAKE_BINARY_DIR}/generated/report_assets.cpp)
+target_compile_definitions(prix_report PRIVATE PRIX_VERSION_STRING="0.1.0" PRIX_SOURCE_DIR_FOR_VERSION="${PROJECT_SOURCE_DIR}")
 prix_area(train DEPS prix_model prix_data prix_eval prix_infer)
 prix_area(infer DEPS prix_model prix_data prix_viz)
 # prix_torchutil owns the one torch PCH; every torch-heavy target reuses it.
@@ -101,7 +112,7 @@ endforeach()
 file(GLOB PRIX_APP_SRC CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/apps/prix/*.cpp)
 add_executable(prix ${PRIX_APP_SRC})
 target_compile_options(prix PRIVATE ${PRIX_WARNINGS})
-target_link_libraries(prix PRIVATE prix_infer prix_train prix_eval prix_viz prix_world prix_data prix_model)
+target_link_libraries(prix PRIVATE prix_infer prix_train prix_eval prix_report prix_viz prix_world prix_data prix_model)
 target_precompile_headers(prix REUSE_FROM prix_torchutil)
 # Presets are found next to the binary's repo, in ./configs, or here (the source tree it was built from).
 target_compile_definitions(prix PRIVATE PRIX_SOURCE_CONFIGS="${PROJECT_SOURCE_DIR}/configs")
@@ -138,6 +149,7 @@ if(PRIX_BUILD_TESTS)
   prix_area_tests(model)
   prix_area_tests(eval)
   prix_area_tests(viz)
+  prix_area_tests(report)
   prix_area_tests(train)
   prix_area_tests(infer)
   foreach(t torchutil data model train infer)

@@ -9,6 +9,7 @@
 #include "prix/data/source_spec.h"
 #include "prix/eval/cases.h"
 #include "prix/eval/runner.h"
+#include "prix/report/report.h"
 #include "common.h"
 #include "verb.h"
 
@@ -20,6 +21,8 @@ using namespace prix::eval;
 struct Opts {
   std::string cases, data, split = "test", agent, metric, out;
   int threads = 1, worst = 5, bench = 0;
+  report::ReportOptions report;
+  bool no_report = false;
   bool no_progress = false;
   bool oracle_mode = false;
   bool allow_invalid = false;
@@ -66,6 +69,23 @@ int report_invalid(const std::vector<SceneResult>& res, bool allow_invalid) {
   return 1;
 }
 
+// DIR/report.html (docs/eval.md): the page a researcher opens first.
+void write_report(const Opts& o, const std::vector<SceneResult>& res, const AgentFn& agent, ScorerVersion version,
+                  std::vector<std::pair<std::string, std::string>> meta, const std::vector<report::SceneInfo>& info,
+                  std::function<scene::Scene(size_t)> load) {
+  if (o.no_report) return;
+  report::ReportInput in;
+  in.title = "prix eval";
+  in.version = version;
+  in.meta = std::move(meta);
+  in.agents = {{o.agent.empty() ? "case" : o.agent, &res, agent}};
+  in.scenes = info;
+  in.load_scene = std::move(load);
+  auto st = report::write_html_report(o.out, in, o.report);
+  for (auto& w : st.warnings) std::fprintf(stderr, "prix eval: report: %s\n", w.c_str());
+  std::printf("report: %s/report.html (%.1f MB, %zu picture scenes)\n", o.out.c_str(), st.html_bytes / 1e6, st.picture_scenes);
+}
+
 prix::app::Verb v("eval", "score agents with PDMS / EPDMS / nuScenes", [](CLI::App& sub) {
   auto o = std::make_shared<Opts>();
   sub.add_option("--cases", o->cases, "folder (or file) of golden cases: navsim-case/1 or nuscenes-plan-case/1");
@@ -73,10 +93,16 @@ prix::app::Verb v("eval", "score agents with PDMS / EPDMS / nuScenes", [](CLI::A
   sub.add_option("--split", o->split, "split to score (with --data)")->capture_default_str();
   sub.add_option("--agent", o->agent, "expert | constant-velocity | pdm-closed | checkpoint:WEIGHTS | FILE (.safetensors / .json); default with --cases: the case's own trajectory");
   sub.add_option("--metric", o->metric, "pdms | epdms | nuscenes (default: pdms; nuscenes for nuScenes cases)");
-  sub.add_option("--out", o->out, "report folder")->required();
+  sub.add_option("--out", o->out, "report folder (summary.json, scenes.csv, summary.md, report.html)")->required();
   prix::app::add_threads_option(sub, o->threads, "scenes scored in parallel (default 1)");
   sub.add_option("--worst", o->worst, "PNG pictures of the N worst scenes")->capture_default_str()->check(CLI::Range(0, 1000));
   sub.add_flag("--no-progress", o->no_progress, "no progress bar");
+  sub.add_option("--report-images", o->report.worst_images, "report.html: pictures of the N worst scenes")
+      ->capture_default_str()->check(CLI::Range(0, 100000));
+  sub.add_option("--report-sample", o->report.sample_images, "report.html: pictures of N more scenes drawn at random")
+      ->capture_default_str()->check(CLI::Range(0, 100000));
+  sub.add_option("--report-seed", o->report.seed, "seed of that sample")->capture_default_str();
+  sub.add_flag("--no-report", o->no_report, "no report.html");
   sub.add_flag("--allow-invalid", o->allow_invalid,
                "exit 0 even when some scenes are invalid (missing, unreadable, bad trajectory); they stay out of the means");
   sub.add_flag("--oracle-mode", o->oracle_mode,
@@ -127,6 +153,12 @@ prix::app::Verb v("eval", "score agents with PDMS / EPDMS / nuScenes", [](CLI::A
         auto res = score_scenes(nav.size(), [&](size_t i) { return nav[i].scene; }, agent, opt);
         double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
         write_navsim_report(o->out, res, opt, {{"cases", o->cases}, {"agent", o->agent.empty() ? "case" : o->agent}}, wall);
+        std::vector<report::SceneInfo> info;
+        for (auto& c : nav) info.push_back({c.scene.scenario, c.scene.weather});
+        write_report(*o, res, agent, opt.version,
+                     {{"dataset", "golden cases " + o->cases}, {"agent", o->agent.empty() ? "case" : o->agent},
+                      {"seed", std::to_string(o->report.seed) + " (picture sample)"}},
+                     info, [&](size_t i) { return nav[i].scene; });
         double s = 0;
         int n = 0;
         for (auto& r : res)
@@ -154,10 +186,18 @@ prix::app::Verb v("eval", "score agents with PDMS / EPDMS / nuScenes", [](CLI::A
       agent = make_agent(o->agent, false);
     }
     const auto ids = source->tokens(o->split);
-    auto res = score_scenes(ids.size(), [&](size_t i) { return source->load(ids[i], false); }, agent, opt,
-                            [&](size_t i) { return ids[i]; });
+    std::vector<report::SceneInfo> info(ids.size());
+    auto res = score_scenes(ids.size(), [&](size_t i) {
+          auto s = source->load(ids[i], false);
+          info[i] = {s.scenario, s.weather};
+          return s;
+        }, agent, opt, [&](size_t i) { return ids[i]; });
     double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     write_navsim_report(o->out, res, opt, {{"data", source->name()}, {"split", o->split}, {"agent", o->agent}}, wall);
+    write_report(*o, res, agent, opt.version,
+                 {{"dataset", source->name()}, {"split", o->split}, {"agent", o->agent},
+                  {"seed", std::to_string(o->report.seed) + " (picture sample)"}},
+                 info, [&](size_t i) { return source->load(ids[i], true); });
     double s = 0;
     int n = 0;
     for (auto& r : res)

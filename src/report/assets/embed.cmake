@@ -1,0 +1,16 @@
+# Build step: src/report/assets/{template.html,report.css,report.js} -> one .cpp of raw strings,
+# so that the prix binary writes reports without any installed data.
+set(_out "// Generated from src/report/assets by embed.cmake; do not edit.\nnamespace prix::report::assets {\n")
+foreach(pair "kTemplate;template.html" "kCss;report.css" "kJs;report.js")
+  list(GET pair 0 _name)
+  list(GET pair 1 _file)
+  file(READ "${ASSET_DIR}/${_file}" _text)
+  string(FIND "${_text}" ")PRIXASSET\"" _clash)
+  if(NOT _clash EQUAL -1)
+    message(FATAL_ERROR "${_file} contains the raw-string delimiter )PRIXASSET\"")
+  endif()
+  string(APPEND _out "extern const char* const ${_name};\nconst char* const ${_name} = R\"PRIXASSET(${_text})PRIXASSET\";\n")
+endforeach()
+string(APPEND _out "}  // namespace prix::report::assets\n")
+file(WRITE "${OUT}.tmp" "${_out}")
+file(RENAME "${OUT}.tmp" "${OUT}")

@@ -1,0 +1,620 @@
+#include "prix/report/report.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <ctime>
+#include <filesystem>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <optional>
+#include <set>
+
+#include "prix/core/atomic_file.h"
+#include "prix/core/error.h"
+#include "prix/geom/se2.h"
+#include "prix/viz/curves.h"
+
+namespace prix::report {
+
+namespace assets {
+extern const char* const kTemplate;
+extern const char* const kCss;
+extern const char* const kJs;
+}  // namespace assets
+
+namespace {
+namespace fs = std::filesystem;
+using json = nlohmann::json;
+using geom::Pose2;
+using geom::Vec2;
+
+// Non-finite -> null: the page shows "n/a".
+json number(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
+// Picture coordinates: centimetres are plenty and keep the page small.
+double r2(double v) { return std::round(v * 100.0) / 100.0; }
+json pt(const Vec2& p) { return json::array({r2(p.x), r2(p.y)}); }
+
+// Map geometry is drawn around the ego only: clipped to this ego-frame window, simplified
+// (Douglas-Peucker, 5 cm) and rounded to 1 dm, which keeps a picture scene's map near 10 KB.
+constexpr double kWinBack = 50, kWinFront = 100, kWinSide = 75;
+
+void simplify(const std::vector<Vec2>& p, size_t a, size_t b, double eps, std::vector<char>& keep) {
+  if (b <= a + 1) return;
+  const Vec2 d{p[b].x - p[a].x, p[b].y - p[a].y};
+  const double len = std::hypot(d.x, d.y);
+  double best = -1;
+  size_t at = a;
+  for (size_t k = a + 1; k < b; ++k) {
+    const double e = len > 1e-9 ? std::fabs(d.x * (p[k].y - p[a].y) - d.y * (p[k].x - p[a].x)) / len
+                                : std::hypot(p[k].x - p[a].x, p[k].y - p[a].y);
+    if (e > best) best = e, at = k;
+  }
+  if (best <= eps) return;
+  keep[at] = 1;
+  simplify(p, a, at, eps, keep);
+  simplify(p, at, b, eps, keep);
+}
+std::vector<Vec2> simplified(const std::vector<Vec2>& p) {
+  if (p.size() < 3) return p;
+  std::vector<char> keep(p.size(), 0);
+  keep.front() = keep.back() = 1;
+  simplify(p, 0, p.size() - 1, 0.05, keep);
+  std::vector<Vec2> o;
+  for (size_t k = 0; k < p.size(); ++k)
+    if (keep[k]) o.push_back(p[k]);
+  return o;
+}
+// Sutherland-Hodgman against the window (closed rings) / split at the window (open lines).
+std::vector<Vec2> clip_ring(std::vector<Vec2> r) {
+  struct Edge { int axis; double v; bool keep_less; };
+  const Edge edges[4] = {{0, kWinFront, true}, {0, -kWinBack, false}, {1, kWinSide, true}, {1, -kWinSide, false}};
+  for (auto& e : edges) {
+    if (r.empty()) break;
+    auto in = [&](const Vec2& q) { const double c = e.axis ? q.y : q.x; return e.keep_less ? c <= e.v : c >= e.v; };
+    std::vector<Vec2> o;
+    for (size_t k = 0; k < r.size(); ++k) {
+      const Vec2 &a = r[k], &b = r[(k + 1) % r.size()];
+      const bool ia = in(a), ib = in(b);
+      if (ia) o.push_back(a);
+      if (ia != ib) {
+        const double ca = e.axis ? a.y : a.x, cb = e.axis ? b.y : b.x, t = (e.v - ca) / (cb - ca);
+        o.push_back({a.x + t * (b.x - a.x), a.y + t * (b.y - a.y)});
+      }
+    }
+    r = std::move(o);
+  }
+  return r;
+}
+std::vector<std::vector<Vec2>> clip_line(const std::vector<Vec2>& l) {
+  std::vector<std::vector<Vec2>> out(1);
+  for (auto& q : l) {
+    if (q.x <= kWinFront && q.x >= -kWinBack && std::fabs(q.y) <= kWinSide) {
+      out.back().push_back(q);
+    } else if (!out.back().empty()) {
+      out.back().push_back(q);  // one point past the edge so that the line reaches it
+      out.emplace_back();
+    }
+  }
+  std::vector<std::vector<Vec2>> o;
+  for (auto& x : out)
+    if (x.size() >= 2) o.push_back(std::move(x));
+  return o;
+}
+json coarse(const std::vector<Vec2>& p) {
+  json a = json::array();
+  for (auto& q : p) a.push_back(json::array({std::round(q.x * 10) / 10, std::round(q.y * 10) / 10}));
+  return a;
+}
+
+json ring_json(const std::vector<Vec2>& g, const Pose2& ego) {
+  json a = json::array();
+  for (auto& p : g) a.push_back(pt(geom::to_local(ego, p)));
+  return a;
+}
+
+uint64_t splitmix(uint64_t& s) {
+  uint64_t z = (s += 0x9E3779B97F4A7C15ull);
+  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+  return z ^ (z >> 31);
+}
+
+std::string utc_now() {
+  std::time_t t = std::time(nullptr);
+  std::tm tm{};
+  gmtime_r(&t, &tm);
+  char b[64];
+  std::strftime(b, sizeof b, "%Y-%m-%d %H:%M UTC", &tm);
+  return b;
+}
+
+// Ground point (ego frame, z = 0) -> pixel of one camera (before any resize), if in front of it.
+std::optional<cv::Point2f> project(const scene::Camera& c, Vec2 p) {
+  const double d[3] = {p.x - c.translation[0], p.y - c.translation[1], 0.0 - c.translation[2]};
+  double pc[3];
+  for (int a = 0; a < 3; ++a) pc[a] = c.rotation[0 * 3 + a] * d[0] + c.rotation[1 * 3 + a] * d[1] + c.rotation[2 * 3 + a] * d[2];
+  if (pc[2] < 0.5) return std::nullopt;
+  return cv::Point2f((float)(c.fx * pc[0] / pc[2] + c.cx), (float)(c.fy * pc[1] / pc[2] + c.cy));
+}
+
+// Polylines of an ego-frame trajectory in one camera (scaled pixels), split where it leaves the
+// view, densified so that the line follows the ground between the 2 Hz poses.
+json camera_lines(const scene::Camera& c, const std::vector<Pose2>& poses, double scale) {
+  std::vector<Vec2> pts{{0, 0}};
+  for (auto& q : poses) {
+    const Vec2 a = pts.back(), b{q.x, q.y};
+    for (int k = 1; k <= 8; ++k) pts.push_back({a.x + (b.x - a.x) * k / 8.0, a.y + (b.y - a.y) * k / 8.0});
+  }
+  json lines = json::array(), cur = json::array();
+  const double margin = 0.5 * c.width;
+  for (auto& p : pts) {
+    auto px = project(c, p);
+    const bool in = px && px->x > -margin && px->x < c.width + margin && px->y > -margin && px->y < c.height + margin;
+    if (!in) {
+      if (cur.size() >= 2) lines.push_back(cur);
+      cur = json::array();
+      continue;
+    }
+    cur.push_back(json::array({std::round(px->x * scale * 10) / 10, std::round(px->y * scale * 10) / 10}));
+  }
+  if (cur.size() >= 2) lines.push_back(cur);
+  return lines;
+}
+
+// Simulated states sampled at 0.5 s, in the ego frame: the plan when the agent cannot re-plan.
+std::vector<Pose2> plan_from_simulated(const eval::States& sim, const Pose2& ego) {
+  std::vector<Pose2> out;
+  for (size_t k = 5; k < sim.size(); k += 5) out.push_back(geom::to_local(ego, Pose2{sim[k].x, sim[k].y, sim[k].heading}));
+  return out;
+}
+
+json poses_json(const std::vector<Pose2>& p) {
+  json a = json::array();
+  for (auto& q : p) a.push_back(json::array({r2(q.x), r2(q.y)}));
+  return a;
+}
+
+struct Picture {
+  json j;
+  int images = 0;
+  std::string warning;
+};
+
+// Everything the scene view draws for one picture scene.
+Picture picture_scene(size_t i, const ReportInput& in, const ReportOptions& opt, const std::string& files_dir,
+                      const std::string& files_rel) {
+  Picture out;
+  json& j = out.j;
+  std::optional<scene::Scene> sc;
+  std::string why_no_images;
+  if (in.load_scene) {
+    try {
+      sc = in.load_scene(i);
+    } catch (const std::exception& e) {
+      why_no_images = std::string("scene could not be loaded: ") + e.what();
+    }
+  } else {
+    why_no_images = "this run keeps no camera images";
+  }
+  std::shared_ptr<const eval::SceneScorer> scorer;
+  for (auto& a : in.agents)
+    if ((*a.results)[i].scorer) {
+      scorer = (*a.results)[i].scorer;
+      break;
+    }
+  if (!scorer && sc) {
+    try {
+      scorer = std::make_shared<eval::SceneScorer>(*sc, in.version);
+    } catch (const std::exception& e) {
+      out.warning = std::string("scorer: ") + e.what();
+    }
+  }
+  if (!sc && !scorer) {
+    j["error"] = why_no_images.empty() ? "no scene data" : why_no_images;
+    out.warning = j["error"];
+    return out;
+  }
+  const Pose2 ego = sc ? sc->current().rear_axle : scorer->cache().ego.rear_axle;
+  // ---- BEV ----
+  json bev;
+  json map = json::array();
+  auto add = [&](const char* layer, const std::vector<Vec2>& g, bool closed = true) {
+    if (g.size() < 2) return;
+    std::vector<Vec2> local;
+    for (auto& p : g) local.push_back(geom::to_local(ego, p));
+    if (closed) {
+      auto r = simplified(clip_ring(local));
+      if (r.size() >= 3) map.push_back({{"l", layer}, {"p", coarse(r)}, {"c", true}});
+    } else {
+      for (auto& part : clip_line(local)) map.push_back({{"l", layer}, {"p", coarse(simplified(part))}, {"c", false}});
+    }
+  };
+  if (sc) {
+    const auto& m = sc->map;
+    for (auto& a : m.carparks) add("carpark", a.polygon);
+    for (auto& r : m.roadblocks) add("road", r.polygon);
+    for (auto& r : m.roadblock_connectors) add("road", r.polygon);
+    for (auto& a : m.intersections) add("intersection", a.polygon);
+    for (auto& a : m.walkways) add("walkway", a.polygon);
+    for (auto& a : m.crosswalks) add("crosswalk", a.polygon);
+    for (auto& l : m.lanes) add("lane", l.centerline, false);
+    for (auto& l : m.lane_connectors) add("lane", l.centerline, false);
+    for (auto& k : m.markings) add(k.yellow ? "marking_yellow" : "marking", k.line, false);
+  }
+  if (map.empty() && scorer)
+    for (auto& p : scorer->cache().drivable.polygons)
+      add(p.layer == eval::MapLayer::Carpark ? "carpark"
+          : p.layer == eval::MapLayer::Intersection ? "intersection"
+          : (p.layer == eval::MapLayer::Lane || p.layer == eval::MapLayer::LaneConnector) ? "lane_area" : "road",
+          p.ring);
+  bev["map"] = map;
+  if (scorer) {
+    const auto& c = scorer->cache();
+    json route = json::array();
+    double last = -1e9;
+    for (size_t k = 0; k < c.centerline.states.size(); ++k)
+      if (k + 1 == c.centerline.states.size() || c.centerline.progress[k] - last >= 2.0) {
+        route.push_back(pt(geom::to_local(ego, Vec2{c.centerline.states[k].x, c.centerline.states[k].y})));
+        last = c.centerline.progress[k];
+      }
+    bev["route"] = route;
+    // Objects at t = 0 with the path of their centres over the scored 4 s.
+    const auto& obs = c.observation;
+    json objs = json::array();
+    if (obs.num_steps() > 0)
+      for (auto& o : obs.at(0)) {
+        json f = json::array();
+        for (int t = 0; t <= std::min(40, obs.num_steps() - 1); t += 5)
+          for (auto& q : obs.at(t))
+            if (q.token == o.token) f.push_back(pt(geom::to_local(ego, q.centroid)));
+        objs.push_back({{"id", o.token},
+                        {"type", o.red_light ? std::string("red_light") : std::string(scene::agent_type_name(o.type))},
+                        {"p", ring_json(o.ring, ego)},
+                        {"f", f}});
+      }
+    bev["objects"] = objs;
+    json pdm = json::array();
+    for (auto& s : scorer->pdm_states()) pdm.push_back(pt(geom::to_local(ego, Vec2{s.x, s.y})));
+    bev["pdm"] = pdm;
+  }
+  std::vector<Pose2> expert;
+  if (sc && sc->ego.size() >= (size_t)sc->current_index + 9) expert = sc->future_trajectory(8);
+  bev["expert"] = poses_json(expert);
+  {
+    auto e = geom::box_corners(geom::ego_box(Pose2{0, 0, 0}));
+    bev["ego"] = json::array({pt(e[0]), pt(e[1]), pt(e[2]), pt(e[3])});
+  }
+  // Per agent: simulated path, plan, failures with the ego box (and object) at that step.
+  json agents = json::array();
+  std::vector<std::pair<std::string, std::vector<Pose2>>> plans;
+  for (auto& a : in.agents) {
+    const auto& r = (*a.results)[i];
+    json aj;
+    aj["name"] = a.name;
+    if (!r.valid) {
+      aj["invalid"] = r.error;
+      agents.push_back(aj);
+      continue;
+    }
+    json sim = json::array();
+    for (auto& s : r.simulated) sim.push_back(pt(geom::to_local(ego, Vec2{s.x, s.y})));
+    aj["sim"] = sim;
+    std::vector<Pose2> plan;
+    bool replanned = false;
+    if (a.plan && sc && scorer) {
+      try {
+        plan = a.plan(*sc, *scorer);
+        replanned = true;
+      } catch (const std::exception&) {
+      }
+    }
+    if (!replanned) plan = plan_from_simulated(r.simulated, ego);
+    aj["plan"] = poses_json(plan);
+    aj["plan_source"] = replanned ? "planned" : "simulated";
+    plans.emplace_back(a.name, plan);
+    json fl = json::array();
+    for (auto& f : failures(r.row, in.version, scorer.get(), &r.simulated)) {
+      json fj{{"m", f.metric}, {"text", f.text}, {"step", f.step}};
+      if (f.step >= 0 && f.step < (int)r.simulated.size()) {
+        const auto& s = r.simulated[f.step];
+        auto e = eval::ego_coords(s.x, s.y, s.heading);
+        fj["ego"] = ring_json({e.c[0], e.c[1], e.c[2], e.c[3]}, ego);
+        const std::string tok = f.metric == "NC" ? r.row.collision_token : f.metric == "TTC" ? r.row.ttc_token : "";
+        if (scorer && !tok.empty() && f.step < scorer->cache().observation.num_steps())
+          for (auto& o : scorer->cache().observation.at(f.step))
+            if (o.token == tok) fj["obj"] = ring_json(o.ring, ego);
+      }
+      fl.push_back(fj);
+    }
+    aj["failures"] = fl;
+    agents.push_back(aj);
+  }
+  bev["agents"] = agents;
+  j["bev"] = bev;
+  // ---- cameras ----
+  json cams = json::array();
+  if (sc) {
+    bool any = false;
+    for (auto& c : sc->cameras) {
+      if (c.image_rgb.empty() || c.width <= 0 || c.height <= 0 ||
+          c.image_rgb.size() != (size_t)c.width * c.height * 3)
+        continue;
+      any = true;
+      const double scale = std::min(1.0, (double)opt.max_image_width / c.width);
+      const int w = std::max(1, (int)std::lround(c.width * scale)), h = std::max(1, (int)std::lround(c.height * scale));
+      cv::Mat rgb(c.height, c.width, CV_8UC3, const_cast<uint8_t*>(c.image_rgb.data())), bgr, small;
+      cv::cvtColor(rgb, bgr, cv::COLOR_RGB2BGR);
+      if (scale < 1.0)
+        cv::resize(bgr, small, cv::Size(w, h), 0, 0, cv::INTER_AREA);
+      else
+        small = bgr;
+      std::vector<uchar> buf;
+      cv::imencode(".jpg", small, buf, {cv::IMWRITE_JPEG_QUALITY, opt.jpeg_quality});
+      const std::string name = "s" + std::to_string(i) + "_" + c.name + ".jpg";
+      write_file_atomic(files_dir + "/" + name, std::string(buf.begin(), buf.end()));
+      ++out.images;
+      json cj{{"name", c.name}, {"src", files_rel + "/" + name}, {"w", w}, {"h", h}};
+      json lines;
+      if (!expert.empty()) lines["expert"] = camera_lines(c, expert, scale);
+      for (auto& [name_, p] : plans) lines[name_] = camera_lines(c, p, scale);
+      cj["lines"] = lines;
+      cams.push_back(cj);
+    }
+    if (!any) why_no_images = "the scene has no camera images";
+  }
+  j["cameras"] = cams;
+  if (cams.empty()) j["no_images"] = why_no_images;
+  return out;
+}
+
+// Means per agent over a subset of scenes, by the one aggregation (eval::summarize).
+json summary_json(const std::vector<eval::SceneResult>& res, const std::vector<size_t>* subset, eval::ScorerVersion v) {
+  eval::ScoreSummary s;
+  if (subset) {
+    std::vector<eval::SceneResult> part;
+    part.reserve(subset->size());
+    for (size_t i : *subset) {
+      eval::SceneResult t;  // only what summarize reads
+      t.valid = res[i].valid;
+      t.row = res[i].row;
+      t.row.off_road.clear(), t.row.collided.clear();
+      part.push_back(std::move(t));
+    }
+    s = eval::summarize(part, v);
+  } else {
+    s = eval::summarize(res, v);
+  }
+  json j;
+  j["score"] = number(s.score);
+  j["valid"] = s.valid;
+  j["invalid"] = s.invalid;
+  for (auto& [k, x] : s.metrics) j["metrics"][k] = number(x);
+  return j;
+}
+
+std::string replace_once(std::string s, const std::string& key, const std::string& value) {
+  auto p = s.find(key);
+  if (p == std::string::npos) throw Error("report template has no " + key);
+  return s.replace(p, key.size(), value);
+}
+}  // namespace
+
+ReportStats write_html_report(const std::string& dir, const ReportInput& in, const ReportOptions& opt) {
+  if (in.agents.empty()) throw Error("report: no agents");
+  const size_t n = in.agents[0].results ? in.agents[0].results->size() : 0;
+  for (auto& a : in.agents)
+    if (!a.results || a.results->size() != n)
+      throw Error("report: agent '" + a.name + "' has " + std::to_string(a.results ? a.results->size() : 0) +
+                  " scenes, the first agent " + std::to_string(n));
+  if (!in.scenes.empty() && in.scenes.size() != n)
+    throw Error("report: " + std::to_string(in.scenes.size()) + " scene infos for " + std::to_string(n) + " scenes");
+  ReportStats st;
+  st.scenes = n;
+  make_dirs(dir);
+  const std::string files_rel = "report_files";
+  const std::string files_dir = dir + "/" + files_rel;
+  fs::remove_all(files_dir);
+  make_dirs(files_dir);
+  const auto& names = metric_names(in.version);
+  const bool v2 = in.version == eval::ScorerVersion::V2_2;
+
+  json d;
+  d["format"] = "prix-report/1";
+  d["title"] = in.title;
+  d["score_name"] = v2 ? "EPDMS" : "PDMS";
+  d["metrics"] = names;
+  json meta = json::array();
+  meta.push_back({"metric", std::string(v2 ? "EPDMS" : "PDMS")});
+  meta.push_back({"scorer version", std::string(v2 ? "navsim-v2.2" : "navsim-v1.1")});
+  for (auto& [k, v] : in.meta) meta.push_back({k, v});
+  meta.push_back({"scenes", std::to_string(n)});
+  meta.push_back({"prix", prix_version()});
+  meta.push_back({"date", utc_now()});
+  d["meta"] = meta;
+
+  // ---- scenes ----
+  json tok = json::array(), kind = json::array(), weather = json::array();
+  std::map<std::string, std::vector<size_t>> by_kind;
+  for (size_t i = 0; i < n; ++i) {
+    const auto& r0 = (*in.agents[0].results)[i];
+    std::string k = !in.scenes.empty() && !in.scenes[i].kind.empty() ? in.scenes[i].kind : r0.name;
+    if (k.empty()) k = "n/a";
+    tok.push_back(r0.token);
+    kind.push_back(k);
+    weather.push_back(in.scenes.empty() ? std::string() : in.scenes[i].weather);
+    by_kind[k].push_back(i);
+  }
+  d["scenes"] = {{"token", tok}, {"kind", kind}, {"weather", weather}};
+
+  // ---- per agent ----
+  json agents = json::array();
+  for (auto& a : in.agents) {
+    const auto& res = *a.results;
+    json aj;
+    aj["name"] = a.name;
+    aj["summary"] = summary_json(res, nullptr, in.version);
+    json valid = json::array(), score = json::array(), pdm = json::array(), ep_raw = json::array(), failed = json::array(),
+         reason = json::array();
+    std::map<std::string, json> cols;
+    for (auto& c : names) cols[c] = json::array();
+    for (size_t i = 0; i < n; ++i) {
+      const auto& r = res[i];
+      valid.push_back(r.valid ? 1 : 0);
+      if (!r.valid) {
+        score.push_back(nullptr), pdm.push_back(nullptr), ep_raw.push_back(nullptr), failed.push_back(0);
+        for (auto& c : names) cols[c].push_back(nullptr);
+        reason.push_back("invalid: " + r.error);
+        continue;
+      }
+      score.push_back(number(r.row.score));
+      pdm.push_back(number(r.pdm_row.score));
+      ep_raw.push_back(number(r.row.progress_raw));
+      for (auto& c : names) cols[c].push_back(number(metric_value(r.row, c)));
+      auto fl = failures(r.row, in.version, r.scorer.get(), &r.simulated);
+      int mask = 0;
+      for (auto& f : fl)
+        for (size_t m = 0; m < names.size(); ++m)
+          if (names[m] == f.metric) mask |= 1 << m;
+      failed.push_back(mask);
+      reason.push_back(fl.empty() ? std::string() : fl.front().metric + ": " + fl.front().text);
+    }
+    aj["valid"] = valid;
+    aj["score"] = score;
+    aj["pdm"] = pdm;
+    aj["ep_raw"] = ep_raw;
+    for (auto& c : names) aj["m"][c] = cols[c];
+    aj["failed"] = failed;
+    aj["reason"] = reason;
+    json kinds;
+    for (auto& [k, idx] : by_kind) kinds[k] = summary_json(res, &idx, in.version);
+    aj["by_kind"] = kinds;
+    agents.push_back(aj);
+  }
+  d["agents"] = agents;
+
+  // ---- picture scenes: the worst of the first agent, then a seeded sample ----
+  std::vector<size_t> pick;
+  size_t n_worst = 0;
+  {
+    const auto& res = *in.agents[0].results;
+    std::vector<size_t> order;
+    for (size_t i = 0; i < n; ++i)
+      if (res[i].valid) order.push_back(i);
+    std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) {
+      const double sa = std::isfinite(res[a].row.score) ? res[a].row.score : -1, sb = std::isfinite(res[b].row.score) ? res[b].row.score : -1;
+      return sa < sb;
+    });
+    std::vector<char> taken(n, 0);
+    for (size_t k = 0; k < order.size() && (int)pick.size() < std::max(0, opt.worst_images); ++k) pick.push_back(order[k]), taken[order[k]] = 1;
+    n_worst = pick.size();
+    std::vector<size_t> rest;
+    for (size_t i = 0; i < n; ++i)
+      if (!taken[i]) rest.push_back(i);
+    uint64_t s = opt.seed ^ 0x5052495852505254ull;
+    for (size_t k = rest.size(); k > 1; --k) std::swap(rest[k - 1], rest[splitmix(s) % k]);
+    const size_t m = std::min(rest.size(), (size_t)std::max(0, opt.sample_images));
+    std::vector<size_t> sample(rest.begin(), rest.begin() + m);
+    std::sort(sample.begin(), sample.end());
+    for (size_t i : sample) pick.push_back(i);
+    d["picture_rule"] = "pictures for the " + std::to_string(std::min<size_t>(order.size(), std::max(0, opt.worst_images))) +
+                        " lowest " + in.agents[0].name + " scores and a sample of " + std::to_string(m) + " other scenes (seed " +
+                        std::to_string(opt.seed) + ")";
+  }
+  json details = json::object();
+  for (size_t k = 0; k < pick.size(); ++k) {
+    const size_t i = pick[k];
+    Picture p;
+    try {
+      p = picture_scene(i, in, opt, files_dir, files_rel);
+    } catch (const std::exception& e) {
+      p.j = json{{"error", std::string("could not draw this scene: ") + e.what()}};
+      p.warning = p.j["error"];
+    }
+    p.j["worst"] = k < n_worst;
+    st.images += p.images;
+    if (!p.warning.empty()) st.warnings.push_back((*in.agents[0].results)[i].token + ": " + p.warning);
+    details[std::to_string(i)] = p.j;
+  }
+  st.picture_scenes = pick.size();
+  d["details"] = details;
+
+  // ---- charts ----
+  json charts = json::array();
+  for (auto& c : in.charts) {
+    json cj{{"title", c.title}, {"x", c.x_label}, {"y", c.y_label}, {"log_y", c.log_y}};
+    json ser = json::array();
+    for (auto& s : c.series) {
+      json pts = json::array();
+      for (auto& [x, y] : s.points)
+        if (std::isfinite(x) && std::isfinite(y) && (!c.log_y || y > 0)) pts.push_back(json::array({x, y}));
+      if (!pts.empty()) ser.push_back({{"name", s.name}, {"p", pts}});
+    }
+    cj["series"] = ser;
+    charts.push_back(cj);
+  }
+  d["charts"] = charts;
+
+  // JSON inside <script>: "</" only occurs in strings, where "<\/" means the same.
+  std::string data = d.dump(-1, ' ', false, json::error_handler_t::replace);
+  for (size_t p = data.find("</"); p != std::string::npos; p = data.find("</", p + 3)) data.replace(p, 2, "<\\/");
+  std::string html = assets::kTemplate;
+  std::string title = in.title;
+  for (auto& [k, v] : in.meta)
+    if (k == "agent" || k == "dataset") title += " · " + v;
+  std::string esc;
+  for (char c : title) esc += c == '<' ? "&lt;" : c == '>' ? "&gt;" : c == '&' ? "&amp;" : std::string(1, c);
+  html = replace_once(html, "{{TITLE}}", esc);
+  html = replace_once(html, "{{CSS}}", assets::kCss);
+  html = replace_once(html, "{{JS}}", assets::kJs);
+  html = replace_once(html, "{{DATA}}", data);
+  write_file_atomic(dir + "/report.html", html);
+  st.html_bytes = html.size();
+  return st;
+}
+
+std::vector<Chart> training_charts(const std::string& run_dir, const std::string& run_name) {
+  std::vector<Chart> out;
+  const std::string m = run_dir + "/metrics.csv", v = run_dir + "/validation.csv";
+  auto convert = [](const std::vector<viz::Series>& s, double scale) {
+    std::vector<ChartSeries> o;
+    for (auto& x : s) {
+      ChartSeries c{x.name, {}};
+      for (auto [a, b] : x.points) c.points.push_back({a, b * scale});
+      o.push_back(std::move(c));
+    }
+    return o;
+  };
+  if (file_exists(m)) {
+    Chart c{run_name + ": training losses", "step", "loss", true, {}};
+    c.series = convert(viz::series_from_csv(m, "step", {}, {"epoch", "lr", "samples_per_s"}), 1.0);
+    out.push_back(std::move(c));
+  }
+  if (file_exists(v)) {
+    Chart c{run_name + ": validation PDMS", "epoch", "0-100", false, {}};
+    c.series = convert(viz::series_from_csv(v, "epoch", {}, {"scenes"}), 100.0);
+    out.push_back(std::move(c));
+  }
+  return out;
+}
+
+std::string prix_version() {
+  std::string rev;
+  if (const char* e = std::getenv("PRIX_GIT_REVISION")) rev = e;
+#ifdef PRIX_SOURCE_DIR_FOR_VERSION
+  if (rev.empty())
+    if (FILE* p = popen("git -C \"" PRIX_SOURCE_DIR_FOR_VERSION "\" rev-parse --short HEAD 2>/dev/null", "r")) {
+      char buf[128];
+      while (fgets(buf, sizeof buf, p)) rev += buf;
+      pclose(p);
+    }
+#endif
+  while (!rev.empty() && (rev.back() == '\n' || rev.back() == '\r')) rev.pop_back();
+  return std::string(PRIX_VERSION_STRING) + (rev.empty() ? "" : " (git " + rev.substr(0, 12) + ")");
+}
+
+}  // namespace prix::report
