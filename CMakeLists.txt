@@ -152,6 +152,17 @@ if(PRIX_BUILD_TESTS)
   prix_area_tests(report)
   prix_area_tests(train)
   prix_area_tests(infer)
+  # The report in a real browser: Debian's chromium driven by puppeteer-core (scripts/setup.sh
+  # installs both; a missing one fails this test with that hint rather than skipping it).
+  find_program(PRIX_NODE node)
+  if(NOT PRIX_NODE)
+    set(PRIX_NODE node)
+  endif()
+  add_test(NAME report_browser
+           COMMAND ${PRIX_NODE} ${PROJECT_SOURCE_DIR}/tests/browser/report_test.js --prix $<TARGET_FILE:prix>
+                   --test-report $<TARGET_FILE:test_report> --source ${PROJECT_SOURCE_DIR}
+                   --work ${CMAKE_BINARY_DIR}/report-browser)
+  set_tests_properties(report_browser PROPERTIES TIMEOUT 300)
   foreach(t torchutil data model train infer)
     if(TARGET test_${t})
       target_precompile_headers(test_${t} REUSE_FROM prix_torchutil)

@@ -6,10 +6,14 @@ PKGS=(build-essential cmake ninja-build ccache pkg-config
       libopencv-core-dev libopencv-imgproc-dev libopencv-imgcodecs-dev
       libgeos-dev libyaml-cpp-dev nlohmann-json3-dev libcli11-dev libsqlite3-dev
       libgtest-dev libzip-dev pkg-config libjpeg-dev)
+# The report's browser test (tests/browser/report_test.js): Debian's chromium, headless.
+PKGS+=(chromium)
 missing=()
 for p in "${PKGS[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
 done
+# node and npm drive chromium (any Node.js >= 18, e.g. Debian's nodejs + npm).
+command -v node >/dev/null && command -v npm >/dev/null || missing+=(nodejs npm)
 if ((${#missing[@]})); then
   SUDO=""; [ "$(id -u)" -ne 0 ] && SUDO="sudo"
   echo "[setup] installing: ${missing[*]}"
@@ -17,4 +21,10 @@ if ((${#missing[@]})); then
   DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"
 else
   echo "[setup] all packages present"
+fi
+# puppeteer-core for the browser test, pinned by tests/browser/package-lock.json.
+browser="$(dirname "$0")/../tests/browser"
+if [ ! -f "$browser/node_modules/puppeteer-core/package.json" ] || [ "$browser/package-lock.json" -nt "$browser/node_modules/.package-lock.json" ]; then
+  echo "[setup] npm ci in tests/browser (puppeteer-core)"
+  (cd "$browser" && npm ci --no-audit --no-fund --loglevel=error)
 fi

@@ -23,6 +23,7 @@
 #include "prix/infer/batch_predict.h"
 #include "prix/infer/planner.h"
 #include "prix/model/weights.h"
+#include "prix/report/report.h"
 #include "prix/torchutil/runtime.h"
 #include "prix/train/anchors.h"
 #include "prix/train/train_config.h"
@@ -190,6 +191,8 @@ prix::app::Verb v("demo", "the whole story on the built-in synthetic world: gene
     nlohmann::ordered_json summary;
     summary["agents"] = nlohmann::ordered_json::object();
     std::map<std::string, std::vector<eval::SceneResult>> scored;  // agent -> per-scene results
+    std::map<std::string, eval::AgentFn> agent_fns;
+    std::vector<report::SceneInfo> scene_info(tokens.size());
     eval::RunOptions ro;
     ro.threads = threads;
     ro.progress = false;
@@ -204,7 +207,12 @@ prix::app::Verb v("demo", "the whole story on the built-in synthetic world: gene
         fn = [](const scene::Scene& s, const eval::SceneScorer&) { return eval::constant_velocity_trajectory(s); };
       }
       auto te = Clock::now();
-      auto res = eval::score_scenes(tokens.size(), [&](size_t i) { return source->load(tokens[i], false); }, fn, ro);
+      auto res = eval::score_scenes(tokens.size(), [&](size_t i) {
+        auto s = source->load(tokens[i], false);
+        scene_info[i] = {s.scenario, s.weather};
+        return s;
+      }, fn, ro);
+      agent_fns[agent] = fn;
       eval::write_navsim_report(out + "/eval/" + agent, res, ro, {{"agent", agent}, {"data", world}, {"split", "test"}},
                                 std::chrono::duration<double>(Clock::now() - te).count());
       summary["agents"][agent] = agent_summary(res);
@@ -251,7 +259,23 @@ prix::app::Verb v("demo", "the whole story on the built-in synthetic world: gene
                                    {"weights", r.final_weights}};
     summary["timing_s"] = timing;
     summary["pictures"] = pictures;
+    summary["report"] = "report.html";
     write_file_atomic(out + "/summary.json", summary.dump(2) + "\n");
+    {
+      report::ReportInput in;
+      in.title = "prix demo";
+      in.meta = {{"dataset", source->name() + (curated ? " (curated)" : "")}, {"split", "test"}, {"seed", std::to_string(o->seed)}};
+      if (o->quick) in.meta.push_back({"run", "--quick (pipeline check, not the planner)"});
+      for (std::string a : {"prix-tiny", "ego-status-mlp", "constant-velocity", "expert"}) in.agents.push_back({a, &scored[a], agent_fns[a]});
+      in.scenes = scene_info;
+      in.load_scene = [&](size_t i) { return source->load(tokens[i], true); };
+      for (auto& [name, model, recipe_path] : trainings)
+        for (auto& c : report::training_charts(out + "/runs/" + name, name)) in.charts.push_back(std::move(c));
+      report::ReportOptions rep_opt;
+      rep_opt.seed = o->seed;
+      auto st = report::write_html_report(out, in, rep_opt);
+      for (auto& w : st.warnings) log_warn("demo: report: " + w);
+    }
     std::string md = "# prix demo\n\nSynthetic world, " + std::to_string(scenes) + " scenes (seed " + std::to_string(o->seed) +
                      "), PDMS (NAVSIM v1.1 rules) on the " + std::to_string(tokens.size()) + "-scene test split, 0-100.\n\n" +
                      (curated ? "Curated as NAVSIM curates its splits: of " + std::to_string(curation.candidates) +
@@ -288,7 +312,7 @@ prix::app::Verb v("demo", "the whole story on the built-in synthetic world: gene
     md += "Per-agent reports (scenes.csv with the reason of every zero, worst scenes): `eval/<agent>/`.\n";
     write_file_atomic(out + "/summary.md", md);
     std::printf("\n%s", md.substr(0, md.find("\n## Training")).c_str());
-    std::printf("report: %s/summary.md (summary.json, pictures/, runs/, eval/)\n", out.c_str());
+    std::printf("report: %s/report.html (summary.md, summary.json, pictures/, runs/, eval/)\n", out.c_str());
     return 0;
   });
 });

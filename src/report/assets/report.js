@@ -185,6 +185,7 @@
     cur = -1;
     $('count').textContent = rows.length + ' of ' + ALL.length + ' rows';
     $('count').setAttribute('data-rows', rows.length);
+    $('table-wrap').style.height = Math.max(120, Math.min(window.innerHeight * 0.62, (rows.length + 1) * ROW_H + 8)) + 'px';
     $('table-wrap').scrollTop = 0;
     render(true);
   }
@@ -260,8 +261,9 @@
   $('v-next').addEventListener('click', function () { step(1); });
   $('view').addEventListener('click', function (e) { if (e.target === $('view')) closeView(); });
   document.addEventListener('keydown', function (e) {
-    if (e.target.tagName === 'INPUT' || e.target.tagName === 'SELECT') return;
-    var open = !$('view').hidden;
+    var open = !$('view').hidden, t = e.target;
+    // Typing in the filters is not navigation; in the scene view every key is.
+    if (!open && (t.tagName === 'SELECT' || (t.tagName === 'INPUT' && t.type !== 'checkbox'))) return;
     if (e.key === 'Escape' && open) { closeView(); e.preventDefault(); }
     else if (e.key === 'j' || e.key === 'ArrowDown' || (open && e.key === 'ArrowRight')) { step(1); e.preventDefault(); }
     else if (e.key === 'k' || e.key === 'ArrowUp' || (open && e.key === 'ArrowLeft')) { step(-1); e.preventDefault(); }
@@ -278,7 +280,8 @@
     $('v-title').innerHTML = 'scene ' + i + ' &middot; <span id="v-token">' + esc(S.token[i]) + '</span> &middot; ' + esc(S.kind[i]) +
       (S.weather[i] ? ' &middot; ' + esc(S.weather[i]) : '') + (det ? '<span class="tag">' + (det.worst ? 'worst' : 'sample') + '</span>' : '');
     var h = '<table class="grid" id="v-scores"><tr><th>agent</th><th>' + esc(D.score_name) + '</th>' +
-      M.map(function (m) { return '<th>' + m + '</th>'; }).join('') + '<th>PDM-Closed</th><th>EP raw (m)</th><th class="t">failures</th></tr>';
+      M.map(function (m) { return '<th>' + m + '</th>'; }).join('') + '<th>PDM-Closed</th><th>EP raw (m)</th></tr>';
+    var fails = '';
     A.forEach(function (a, k) {
       var fl = [];
       if (!a.valid[i]) fl.push(esc(a.reason[i]));
@@ -287,9 +290,11 @@
       else if (a.reason[i]) fl.push(esc(a.reason[i]));
       h += '<tr data-agent="' + esc(a.name) + '"' + (k === focusAgent ? ' style="outline:1px solid #4fc3f7"' : '') + '><td><span class="sw" style="background:' + colour(k) + '"></span>' + esc(a.name) +
         '</td><td>' + fmt(a.score[i], 3) + '</td>' + M.map(function (m) { return '<td>' + fmt(a.m[m][i], m === 'EP' ? 3 : 2) + '</td>'; }).join('') +
-        '<td>' + fmt(a.pdm[i], 3) + '</td><td>' + fmt(a.ep_raw[i], 1) + '</td><td style="text-align:left;white-space:normal">' + (fl.length ? '<ul class="fails"><li>' + fl.join('</li><li>') + '</li></ul>' : '<span class="note">none</span>') + '</td></tr>';
+        '<td>' + fmt(a.pdm[i], 3) + '</td><td>' + fmt(a.ep_raw[i], 1) + '</td></tr>';
+      fails += '<div class="fail-agent"><span class="sw" style="background:' + colour(k) + '"></span>' + esc(a.name) + ': ' +
+        (fl.length ? '<ul class="fails"><li>' + fl.join('</li><li>') + '</li></ul>' : '<span class="note">no failed sub-score</span>') + '</div>';
     });
-    h += '</table>';
+    h += '</table><div id="v-fails">' + fails + '</div>';
     var scores = h;
     h = '';
     if (!det) {
@@ -363,7 +368,7 @@
     b.map.forEach(function (m) {
       if (m.l === 'crosswalk') poly(m.p, { fill: 'none', stroke: '#ccc', 'stroke-width': sw }, true);
       else if (m.l === 'lane') poly(m.p, { fill: 'none', stroke: '#6d7178', 'stroke-width': sw, 'stroke-dasharray': 4 * sw + ' ' + 4 * sw }, false);
-      else if (m.l === 'marking' || m.l === 'marking_yellow') poly(m.p, { fill: 'none', stroke: m.l === 'marking' ? '#bbb' : '#d8b640', 'stroke-width': sw }, false);
+      else if (m.l === 'marking' || m.l === 'marking_yellow') poly(m.p, { fill: 'none', stroke: m.l === 'marking' ? '#aaa' : '#9c8a4a', 'stroke-width': sw }, false);
     });
     poly(b.route, { fill: 'none', stroke: '#66bb6a', 'stroke-width': 2 * sw, opacity: 0.6 }, false);
     var typeCol = { vehicle: '#2e8ce6', pedestrian: '#e64a3c', bicycle: '#c83cc8', red_light: '#ff1744' };
