@@ -48,6 +48,7 @@ find_package(nlohmann_json REQUIRED)
 find_package(CLI11 QUIET)
 find_package(SQLite3 REQUIRED)
 find_package(Threads REQUIRED)
+find_package(OpenSSL REQUIRED COMPONENTS Crypto)  # SHA-1 of golden-case names (NAVSIM-style tokens)
 find_package(JPEG REQUIRED)  # strict JPEG decoding (core/image_io): libjpeg-turbo, as OpenCV uses
 # libzip reads torch's zip checkpoints. Debian's libzip CMake config also demands the zip tools
 # (libzip-tools), so it is found through pkg-config instead.
@@ -86,6 +87,7 @@ prix_area(world DEPS prix_scene opencv_core opencv_imgproc opencv_imgcodecs)
 prix_area(data DEPS prix_scene prix_torchutil opencv_core opencv_imgproc opencv_imgcodecs SQLite::SQLite3)
 prix_area(model DEPS prix_torchutil prix_io)
 prix_area(eval DEPS prix_scene prix_world opencv_core opencv_imgproc opencv_imgcodecs)
+target_link_libraries(prix_eval PRIVATE OpenSSL::Crypto)
 prix_area(viz DEPS prix_scene opencv_core opencv_imgproc opencv_imgcodecs)
 # The HTML report (torch-free): its page template is compiled in from src/report/assets.
 prix_area(report DEPS prix_eval prix_viz)

@@ -5,7 +5,7 @@ PKGS=(build-essential cmake ninja-build ccache pkg-config
       libtorch-dev libopenblas0-pthread libgloo-dev
       libopencv-core-dev libopencv-imgproc-dev libopencv-imgcodecs-dev
       libgeos-dev libyaml-cpp-dev nlohmann-json3-dev libcli11-dev libsqlite3-dev
-      libgtest-dev libzip-dev pkg-config libjpeg-dev)
+      libgtest-dev libzip-dev pkg-config libjpeg-dev libssl-dev)
 # The report's browser test (tests/browser/report_test.js): Debian's chromium, headless.
 PKGS+=(chromium)
 missing=()

@@ -1,6 +1,12 @@
 #include "prix/eval/cases.h"
 
+#include <openssl/evp.h>
+
+#include <array>
+#include <cmath>
 #include <fstream>
+#include <memory>
+#include <optional>
 #include <nlohmann/json.hpp>
 #include <sstream>
 
@@ -84,6 +90,176 @@ struct Ctx {
   }
 };
 
+// SHA-1 of a string as 40 lowercase hex digits (OpenSSL).
+std::string sha1_hex(const std::string& text) {
+  unsigned char md[EVP_MAX_MD_SIZE];
+  unsigned int len = 0;
+  if (EVP_Digest(text.data(), text.size(), md, &len, EVP_sha1(), nullptr) != 1) throw Error("SHA-1 failed");
+  static const char* hex = "0123456789abcdef";
+  std::string out;
+  for (unsigned int i = 0; i < len; ++i) {
+    out += hex[md[i] >> 4];
+    out += hex[md[i] & 15];
+  }
+  return out;
+}
+
+bool boolean(const Ctx& c, const json& v, const std::string& field) {
+  if (!v.is_boolean()) c.fail(field, "must be true or false");
+  return v.get<bool>();
+}
+
+scene::EgoState parse_ego_state(const Ctx& c, const json& e, const std::string& field) {
+  if (!e.is_object()) c.fail(field, "must be an object");
+  Ctx ec{c.file, c.where + field + "."};
+  scene::EgoState s;
+  s.rear_axle = {ec.num(e, "x"), ec.num(e, "y"), ec.num(e, "heading")};
+  s.vx = ec.num_or(e, "vx", 0);
+  s.vy = ec.num_or(e, "vy", 0);
+  s.ax = ec.num_or(e, "ax", 0);
+  s.ay = ec.num_or(e, "ay", 0);
+  return s;
+}
+
+// The ego states at -2.0, -1.5, -1.0, -0.5 s: given in `ego_history` or extrapolated back from
+// the next later state (straight along its heading, its ego-frame velocity and acceleration
+// constant), as FORMAT.md of the v2.2 cases defines the default.
+std::vector<scene::EgoState> ego_history(const Ctx& c, const json& j, const scene::EgoState& current) {
+  constexpr int kN = 4;
+  std::array<std::optional<scene::EgoState>, kN> given;  // index k: t = -(kN - k) * 0.5 s
+  if (j.contains("ego_history")) {
+    const json& h = j["ego_history"];
+    if (!h.is_array()) c.fail("ego_history", "must be a list of states");
+    for (auto& e : h) {
+      double t = c.num(e, "t");
+      int k = kN - static_cast<int>(std::lround(-t / 0.5));
+      if (k < 0 || k >= kN || std::fabs(t + (kN - k) * 0.5) > 1e-9)
+        c.fail("ego_history.t", "must be one of -0.5, -1.0, -1.5, -2.0 (got " + std::to_string(t) + ")");
+      if (given[k]) c.fail("ego_history.t", "time " + std::to_string(t) + " given twice");
+      given[k] = parse_ego_state(c, e, "ego_history[t=" + std::to_string(t).substr(0, 4) + "]");
+    }
+  }
+  std::vector<scene::EgoState> out(kN);
+  const scene::EgoState* later = &current;
+  for (int k = kN - 1; k >= 0; --k) {
+    if (given[k]) {
+      out[k] = *given[k];
+    } else {
+      const double tau = -0.5;
+      const scene::EgoState& n = *later;
+      scene::EgoState s = n;
+      s.vx = n.vx + n.ax * tau;
+      s.vy = n.vy + n.ay * tau;
+      if (s.vx < 0)
+        c.fail("ego_history", "the default history would drive backwards at t = " + std::to_string(-(kN - k) * 0.5).substr(0, 4) +
+                                  " s (vx + ax t < 0): give the history");
+      const double dx = n.vx * tau + 0.5 * n.ax * tau * tau, dy = n.vy * tau + 0.5 * n.ay * tau * tau;
+      const double ch = std::cos(n.rear_axle.heading), sh = std::sin(n.rear_axle.heading);
+      s.rear_axle.x = n.rear_axle.x + ch * dx - sh * dy;
+      s.rear_axle.y = n.rear_axle.y + sh * dx + ch * dy;
+      out[k] = s;
+    }
+    out[k].time_us = current.time_us - static_cast<int64_t>(kN - k) * 500000;
+    later = &out[k];
+  }
+  return out;
+}
+
+// `human_trajectory`: the logged future, 8-10 ego-frame poses 0.5 s apart, stored as the
+// scene's future ego frames (NAVSIM's human trajectory is those frames' poses).
+void append_human_future(const Ctx& c, const json& h, scene::Scene& s) {
+  if (!h.is_object()) c.fail("human_trajectory", "must be an object {interval_s, poses}");
+  if (std::fabs(c.num_or(h, "interval_s", 0.5) - 0.5) > 1e-9) c.fail("human_trajectory.interval_s", "must be 0.5");
+  const json& poses = c.get(h, "poses");
+  if (!poses.is_array() || poses.size() < 8 || poses.size() > 10)
+    c.fail("human_trajectory.poses", "must hold 8 to 10 poses");
+  const scene::EgoState cur = s.current();
+  const double ch = std::cos(cur.rear_axle.heading), sh = std::sin(cur.rear_axle.heading);
+  int k = 1;
+  for (auto& p : poses) {
+    if (!p.is_array() || p.size() != 3 || !p[0].is_number() || !p[1].is_number() || !p[2].is_number())
+      c.fail("human_trajectory.poses", "each pose must be [x, y, heading]");
+    double x = p[0].get<double>(), y = p[1].get<double>(), h_ = p[2].get<double>();
+    scene::EgoState e;
+    e.rear_axle = {cur.rear_axle.x + ch * x - sh * y, cur.rear_axle.y + sh * x + ch * y, cur.rear_axle.heading + h_};
+    e.time_us = cur.time_us + static_cast<int64_t>(k++) * 500000;
+    s.ego.push_back(e);
+  }
+}
+
+void read_agents(const Ctx& c, const json& ag, scene::Scene& s) {
+  s.agent_rate_hz = c.num(ag, "rate_hz");
+  if (s.agent_rate_hz != 2 && s.agent_rate_hz != 10) c.fail("agents.rate_hz", "must be 2 or 10");
+  int k = 0;
+  for (auto& f : c.get(ag, "frames")) {
+    scene::AgentFrame fr;
+    fr.t_s = c.num(f, "t");
+    if (std::fabs(fr.t_s - k / s.agent_rate_hz) > 1e-6)
+      c.fail("agents.frames[" + std::to_string(k) + "].t", "must be k / rate_hz");
+    for (auto& o : c.get(f, "objects")) {
+      scene::Agent a;
+      a.token = c.str(o, "token");
+      try {
+        a.type = scene::agent_type_from_name(c.str(o, "type"));
+      } catch (const Error& err) {
+        c.fail("agents.frames[" + std::to_string(k) + "].objects.type", err.what());
+      }
+      a.box.center = {c.num(o, "x"), c.num(o, "y"), c.num(o, "heading")};
+      a.box.length = c.num(o, "length");
+      a.box.width = c.num(o, "width");
+      a.height = c.num_or(o, "height", 1.5);
+      a.vx = c.num_or(o, "vx", 0);
+      a.vy = c.num_or(o, "vy", 0);
+      fr.agents.push_back(a);
+    }
+    s.agent_frames.push_back(std::move(fr));
+    ++k;
+  }
+}
+
+// `traffic_lights` with the optional 2 Hz `red_by_frame`: one status list per ego frame (history
+// frames hold entry 0; frame current + j holds entry j, the last entry holding past the list).
+void read_traffic_lights(const Ctx& c, const json& j, scene::Scene& s) {
+  struct Light {
+    std::string id;
+    std::vector<bool> red;
+  };
+  std::vector<Light> lights;
+  size_t frames = 1;
+  if (j.contains("traffic_lights")) {
+    if (!j["traffic_lights"].is_array()) c.fail("traffic_lights", "must be a list");
+    for (auto& t : j["traffic_lights"]) {
+      Light l;
+      l.id = c.str(t, "lane_connector_id");
+      bool red = t.contains("red") ? boolean(c, t["red"], "traffic_lights.red") : false;
+      if (t.contains("red_by_frame")) {
+        const json& r = t["red_by_frame"];
+        if (!r.is_array() || r.empty()) c.fail("traffic_lights.red_by_frame", "must be a non-empty list of booleans");
+        for (auto& v : r) l.red.push_back(boolean(c, v, "traffic_lights.red_by_frame"));
+        if (l.red[0] != red) c.fail("traffic_lights.red_by_frame", "entry 0 must equal red (light " + l.id + ")");
+      } else {
+        l.red = {red};
+      }
+      frames = std::max(frames, l.red.size());
+      lights.push_back(std::move(l));
+    }
+  }
+  s.traffic_lights.assign(s.current_index + frames, {});
+  for (size_t f = 0; f < s.traffic_lights.size(); ++f) {
+    size_t jf = f > static_cast<size_t>(s.current_index) ? f - s.current_index : 0;
+    for (auto& l : lights) s.traffic_lights[f].push_back({l.id, l.red[std::min(jf, l.red.size() - 1)]});
+  }
+}
+
+void read_trajectory(const Ctx& c, const json& t, scene::Scene& s) {
+  s.trajectory_interval_s = c.num_or(t, "interval_s", 0.5);
+  for (auto& p : c.get(t, "poses")) {
+    if (!p.is_array() || p.size() != 3 || !p[0].is_number() || !p[1].is_number() || !p[2].is_number())
+      c.fail("trajectory.poses", "each pose must be [x, y, heading]");
+    s.trajectory.push_back({p[0].get<double>(), p[1].get<double>(), p[2].get<double>()});
+  }
+}
+
 NavsimCase parse_navsim(const json& j, const std::string& file) {
   Ctx c{file, ""};
   NavsimCase out;
@@ -92,8 +268,10 @@ NavsimCase parse_navsim(const json& j, const std::string& file) {
   c.where = "case '" + out.name + "': ";
   if (j.contains("description") && j["description"].is_string()) out.description = j["description"];
   scene::Scene& s = out.scene;
-  s.token = j.contains("token") && j["token"].is_string() ? j["token"].get<std::string>() : out.name;
-  if (j.contains("log_name") && j["log_name"].is_string()) s.log_name = j["log_name"];
+  // NAVSIM decides the scene type by the token's length (17 = synthetic); the default is an
+  // "original" 16-hex-digit token derived from the name (FORMAT.md).
+  s.token = j.contains("token") ? c.str(j, "token") : sha1_hex(out.name).substr(0, 16);
+  s.log_name = j.contains("log_name") ? c.str(j, "log_name") : "json-log";
   s.scenario = out.name;
   const json& m = c.get(j, "map");
   if (m.contains("map_name") && m["map_name"].is_string()) s.map.name = m["map_name"];
@@ -151,54 +329,40 @@ NavsimCase parse_navsim(const json& j, const std::string& file) {
         if (l.id == id) l.roadblock_connector_id = rb.id;
   s.route_roadblock_ids = c.ids(j, "route_roadblock_ids");
   const json& e = c.get(j, "ego");
-  scene::EgoState ego;
-  ego.rear_axle = {c.num(e, "x"), c.num(e, "y"), c.num(e, "heading")};
-  ego.vx = c.num_or(e, "vx", 0);
-  ego.vy = c.num_or(e, "vy", 0);
-  ego.ax = c.num_or(e, "ax", 0);
-  ego.ay = c.num_or(e, "ay", 0);
+  scene::EgoState ego = parse_ego_state(c, e, "ego");
   ego.time_us = e.contains("time_us") ? e["time_us"].get<int64_t>() : 0;
-  s.ego = {ego};
-  s.current_index = 0;
-  const json& ag = c.get(j, "agents");
-  s.agent_rate_hz = c.num(ag, "rate_hz");
-  if (s.agent_rate_hz != 2 && s.agent_rate_hz != 10) c.fail("agents.rate_hz", "must be 2 or 10");
-  int k = 0;
-  for (auto& f : c.get(ag, "frames")) {
-    scene::AgentFrame fr;
-    fr.t_s = c.num(f, "t");
-    if (std::fabs(fr.t_s - k / s.agent_rate_hz) > 1e-6)
-      c.fail("agents.frames[" + std::to_string(k) + "].t", "must be k / rate_hz");
-    for (auto& o : c.get(f, "objects")) {
-      scene::Agent a;
-      a.token = c.str(o, "token");
-      try {
-        a.type = scene::agent_type_from_name(c.str(o, "type"));
-      } catch (const Error& err) {
-        c.fail("agents.frames[" + std::to_string(k) + "].objects.type", err.what());
-      }
-      a.box.center = {c.num(o, "x"), c.num(o, "y"), c.num(o, "heading")};
-      a.box.length = c.num(o, "length");
-      a.box.width = c.num(o, "width");
-      a.height = c.num_or(o, "height", 1.5);
-      a.vx = c.num_or(o, "vx", 0);
-      a.vy = c.num_or(o, "vy", 0);
-      fr.agents.push_back(a);
+  // v2.2: states at -2.0 ... -0.5 s (given or extrapolated), then the current one.
+  std::vector<scene::EgoState> history = ego_history(c, j, ego);
+  s.ego.assign(history.begin() + 1, history.end());  // NAVSIM's 4 history frames incl. current
+  s.ego.push_back(ego);
+  s.current_index = 3;
+  if (j.contains("human_trajectory")) append_human_future(c, j["human_trajectory"], s);
+  read_agents(c, c.get(j, "agents"), s);
+  read_traffic_lights(c, j, s);
+  if (j.contains("trajectory")) read_trajectory(c, j["trajectory"], s);
+  if (j.contains("previous_frame")) {
+    const json& pf = j["previous_frame"];
+    if (!pf.is_object()) c.fail("previous_frame", "must be an object");
+    auto prev = std::make_shared<scene::Scene>();
+    prev->token = sha1_hex(out.name + "/previous_frame").substr(0, 16);
+    prev->log_name = s.log_name;
+    prev->scenario = out.name + " (previous frame)";
+    prev->map = s.map;
+    prev->route_roadblock_ids = s.route_roadblock_ids;
+    // Its current state is the -0.5 s one; its own history the three before it.
+    prev->ego.assign(history.begin(), history.end());
+    prev->current_index = 3;
+    Ctx pc{file, c.where + "previous_frame."};
+    if (pf.contains("human_trajectory")) append_human_future(pc, pf["human_trajectory"], *prev);
+    if (pf.contains("agents")) {
+      read_agents(pc, pf["agents"], *prev);
+    } else {
+      prev->agent_rate_hz = 10.0;
+      prev->agent_frames = {scene::AgentFrame{}};
     }
-    s.agent_frames.push_back(std::move(fr));
-    ++k;
-  }
-  std::vector<scene::TrafficLight> tls;
-  if (j.contains("traffic_lights"))
-    for (auto& t : j["traffic_lights"]) tls.push_back({c.str(t, "lane_connector_id"), t.value("red", false)});
-  s.traffic_lights = {tls};
-  if (j.contains("trajectory")) {
-    const json& t = j["trajectory"];
-    s.trajectory_interval_s = c.num_or(t, "interval_s", 0.5);
-    for (auto& p : c.get(t, "poses")) {
-      if (!p.is_array() || p.size() != 3) c.fail("trajectory.poses", "each pose must be [x, y, heading]");
-      s.trajectory.push_back({p[0].get<double>(), p[1].get<double>(), p[2].get<double>()});
-    }
+    read_traffic_lights(pc, pf.contains("traffic_lights") ? pf : j, *prev);
+    read_trajectory(pc, pc.get(pf, "trajectory"), *prev);
+    s.previous_frame = prev;
   }
   return out;
 }

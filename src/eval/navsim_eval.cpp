@@ -5,6 +5,7 @@
 #include <unordered_set>
 
 #include "prix/core/error.h"
+#include "prix/scene/map_check.h"
 
 namespace prix::eval {
 namespace {
@@ -115,6 +116,11 @@ std::shared_ptr<MetricCache> build_metric_cache(const scene::Scene& sc, ScorerVe
 
 SceneScorer::SceneScorer(const scene::Scene& sc, ScorerVersion version) : version_(version) {
   try {
+    // NAVSIM refuses such a scene before scoring (nuPlan map API / shapely); so do we, by name.
+    auto bad = scene::map_polygon_problems(sc.map, false);
+    if (!bad.empty())
+      throw Error("map polygon " + scene::describe(bad[0]) + (bad.size() > 1 ? " (and " + std::to_string(bad.size() - 1) + " more)" : "") +
+                  ": NAVSIM would refuse this scene");
     cache_ = build_metric_cache(sc, version);
     pdm_ = run_pdm_closed(sc, cache_->drivable, version);
     cache_->pdm_closed = pdm_.trajectory;

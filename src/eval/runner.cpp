@@ -119,6 +119,21 @@ std::map<std::string, std::vector<geom::Pose2>> read_trajectories_file(const std
   return out;
 }
 
+namespace {
+// EC of a scene that carries its previous frame (golden cases): the agent plans that frame too,
+// both are scored, and the overlap of the two simulations decides EC (spec §2.3, §2.6).
+void score_previous_frame(const scene::Scene& prev, const scene::Scene& cur, const AgentFn& agent, ScoredTrajectory& st) {
+  const double dt = static_cast<double>(cur.current().time_us - prev.current().time_us) / 1e6;
+  if (!(dt > 0 && dt < 0.55)) throw Error("previous frame must start 0 < dt < 0.55 s before the scene (got " + std::to_string(dt) + " s)");
+  SceneScorer ps(prev, ScorerVersion::V2_2);
+  auto traj = agent(prev, ps);
+  const double interval = prev.trajectory_interval_s > 0 ? prev.trajectory_interval_s : 0.5;
+  ScoredTrajectory pt = ps.score(traj, interval);
+  st.row.ec = extended_comfort(st.simulated, pt.simulated, dt).ec;
+  st.row.score = epdms_final(st.row);
+}
+}  // namespace
+
 std::vector<SceneResult> score_scenes(size_t count, const std::function<scene::Scene(size_t)>& load,
                                       const AgentFn& agent, const RunOptions& opt,
                                       const std::function<std::string(size_t)>& token_of) {
@@ -169,6 +184,7 @@ std::vector<SceneResult> score_scenes(size_t count, const std::function<scene::S
           r.bench_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - b0).count();
           r.bench_count = opt.bench_repeats + (checksum < -1 ? 1 : 0);
         }
+        if (opt.version == ScorerVersion::V2_2 && s.previous_frame) score_previous_frame(*s.previous_frame, s, agent, st);
         r.row = st.row;
         r.pdm_row = st.pdm_row;
         r.simulated = std::move(st.simulated);
@@ -199,6 +215,7 @@ void apply_one_stage_ec(std::vector<SceneResult>& results) {
   for (auto& [log, v] : logs) {
     std::stable_sort(v.begin(), v.end(), [](auto* a, auto* b) { return a->start_time_s < b->start_time_s; });
     for (size_t i = 1; i < v.size(); ++i) {
+      if (!std::isnan(v[i]->row.ec)) continue;  // paired with its own carried previous frame
       double dt = v[i]->start_time_s - v[i - 1]->start_time_s;
       if (!(dt > 0 && dt <= 0.55) || v[i]->simulated.size() != kNumStates || v[i - 1]->simulated.size() != kNumStates)
         continue;

@@ -232,13 +232,17 @@ MetricRow score_proposal(const States& st, const ScoringContext& ctx) {
         break;
       }
     }
-    for (int t = 0; t < T && row.tlc > 0.0; ++t)
+    // TLC needs only the first hit; all hits are kept for reports and the golden comparison.
+    for (int t = 0; t < T; ++t)
       for (const auto& o : obs.at(t)) {
         if (!o.red_light) continue;
         if (o.bbox.overlaps(bbs[t]) && geos::intersects(polys[t].get(), o.geom.get())) {
-          row.tlc = 0.0;
-          row.tlc_step = t;
-          row.tlc_token = o.token;
+          if (row.tlc_step < 0) {
+            row.tlc = 0.0;
+            row.tlc_step = t;
+            row.tlc_token = o.token;
+          }
+          row.tlc_hit_steps.push_back(t);
           break;
         }
       }

@@ -2,6 +2,7 @@
 
 #include <geos_c.h>
 
+#include <algorithm>
 #include <cstdarg>
 #include <cstdio>
 #include <string>
@@ -71,6 +72,60 @@ Geometry make_linestring(const Polyline& line) {
   if (line.size() < 2) return checked(GEOSGeom_createEmptyLineString_r(ctx()), "empty line");
   return checked(GEOSGeom_createLineString_r(ctx(), seq(line, false)), "linestring");
 }
+std::string ring_problem(const Ring& ring, bool need_ccw) {
+  Ring r = ring;
+  while (r.size() > 1 && r.front().x == r.back().x && r.front().y == r.back().y) r.pop_back();
+  if (r.size() < 3) return "fewer than 3 distinct points";
+  Geometry p = make_polygon(r);
+  char* reason = nullptr;
+  GEOSGeometry* where = nullptr;
+  const char valid = GEOSisValidDetail_r(ctx(), p.get(), 0, &reason, &where);
+  std::string out;
+  if (valid == 2) throw Error("GEOS isValidDetail failed");
+  if (valid == 0) {
+    out = "not a valid simple polygon (" + std::string(reason ? reason : "invalid");
+    double x = 0, y = 0;
+    if (where && GEOSGeomGetX_r(ctx(), where, &x) == 1 && GEOSGeomGetY_r(ctx(), where, &y) == 1) {
+      char buf[64];
+      std::snprintf(buf, sizeof buf, " at (%.2f, %.2f)", x, y);
+      out += buf;
+    }
+    out += ")";
+  }
+  if (reason) GEOSFree_r(ctx(), reason);
+  if (where) GEOSGeom_destroy_r(ctx(), where);
+  if (!out.empty() || !need_ccw) return out;
+  double twice_area = 0;  // shoelace: > 0 for counter-clockwise
+  for (size_t i = 0; i < r.size(); ++i) {
+    const Vec2 &a = r[i], &b = r[(i + 1) % r.size()];
+    twice_area += a.x * b.y - b.x * a.y;
+  }
+  if (twice_area <= 0) return "outer ring is clockwise (map polygons are counter-clockwise)";
+  return "";
+}
+
+Ring corridor_ring(const Polyline& line, double half_width) {
+  Geometry l = make_linestring(line);
+  Geometry b = checked(GEOSBufferWithStyle_r(ctx(), l.get(), half_width, 8, GEOSBUF_CAP_FLAT, GEOSBUF_JOIN_ROUND, 5.0), "corridor");
+  auto rings = exterior_rings(b);
+  if (rings.empty()) throw Error("corridor of a degenerate line");
+  size_t best = 0;
+  for (size_t i = 1; i < rings.size(); ++i)
+    if (ring_area(rings[i]) > ring_area(rings[best])) best = i;
+  Ring r = rings[best];
+  make_ccw(r);
+  return r;
+}
+
+void make_ccw(Ring& ring) {
+  double twice_area = 0;
+  for (size_t i = 0; i < ring.size(); ++i) {
+    const Vec2 &a = ring[i], &b = ring[(i + 1) % ring.size()];
+    twice_area += a.x * b.y - b.x * a.y;
+  }
+  if (twice_area < 0) std::reverse(ring.begin(), ring.end());
+}
+
 Geometry make_point(const Vec2& p) { return checked(GEOSGeom_createPointFromXY_r(ctx(), p.x, p.y), "point"); }
 Geometry make_box(double x0, double y0, double x1, double y1) {
   return make_polygon({{x0, y0}, {x1, y0}, {x1, y1}, {x0, y1}});

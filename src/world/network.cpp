@@ -324,6 +324,9 @@ Junction add_junction(Net& net, const Vec2& c, const JunctionOpts& o, Rng& rng) 
         lc.left_boundary = geom::offset(lc.centerline, w / 2);
         lc.right_boundary = geom::offset(lc.centerline, -w / 2);
         lc.polygon = join_ring(lc.left_boundary, lc.right_boundary);
+        // On a bend tighter than half the lane width the inner offset loops back on itself
+        // (NAVSIM refuses such a polygon): the centreline's corridor is used instead.
+        if (!geom::ring_problem(lc.polygon, false).empty()) lc.polygon = geom::corridor_ring(lc.centerline, w / 2);
         lc.turn = mv.turn;
         const double sp = mv.turn == scene::DrivingCommand::Straight ? o.speed_mps : 8.0;
         lc.speed_limit_mps = sp;

@@ -11,9 +11,10 @@ namespace prix::world {
 struct Lights {
   double g0 = -100, g1 = 100;  // phase 0 green in [g0, g1); phase 1 green when t < g0-2 or t >= g1+2
   double ego_reaction_s = 0.6;  // the expert leaves a stop line this long after green
+  bool cross_red_throughout = false;  // phase 1 red at every time (the ego's light turns green later)
   bool red(int phase, double t) const {
     if (phase == 0) return !(t >= g0 && t < g1);
-    return !(t < g0 - 2 || t >= g1 + 2);
+    return cross_red_throughout || !(t < g0 - 2 || t >= g1 + 2);
   }
 };
 

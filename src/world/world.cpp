@@ -1,5 +1,7 @@
 #include "prix/world/world.h"
 
+#include "prix/scene/map_check.h"
+
 #include <algorithm>
 #include <set>
 #include <cmath>
@@ -10,6 +12,7 @@
 #include "prix/core/error.h"
 #include "prix/geom/polygon.h"
 #include "prix/geom/se2.h"
+#include "prix/scene/map_check.h"
 #include "prix/scene/scene_json.h"
 #include "prix/world/render.h"
 #include "sim.h"
@@ -465,12 +468,14 @@ void scn_junction(Setup& su, Rng& r, const std::string& kind) {
     jo.missing_arm = opts[r.i(0, (int)opts.size() - 1)];
   }
   // Where the ego is at t = -1.5 relative to the stop line.
-  enum { Approach, Waiting, JustGreen } mode = Approach;
+  // TurnsGreen: waiting at a red light that turns green within the 4 s horizon, so a plan that
+  // leaves at once runs the red (NAVSIM v2's TLC) while the expert waits for it.
+  enum { Approach, Waiting, TurnsGreen, JustGreen } mode = Approach;
   double d_line;  // ego front -> stop line at t = -1.5
   double v_e;
   if (kind == "red_light") {
     const double m = r.u();
-    mode = m < 0.55 ? Approach : (m < 0.8 ? Waiting : JustGreen);
+    mode = m < 0.55 ? Approach : (m < 0.68 ? Waiting : (m < 0.8 ? TurnsGreen : JustGreen));
   }
   double t_react = -1e9;
   if (mode == Approach && kind == "red_light") {
@@ -504,11 +509,12 @@ void scn_junction(Setup& su, Rng& r, const std::string& kind) {
   // Lights.
   if (kind == "red_light") {
     if (mode == JustGreen) su.lights.g0 = r.u(-1.3, -0.3), su.lights.g1 = 100;
+    else if (mode == TurnsGreen) su.lights.g0 = r.u(0.8, 3.0), su.lights.g1 = 100, su.lights.cross_red_throughout = true;
     else su.lights.g0 = 100, su.lights.g1 = 101;
   } else {
     su.lights.g0 = -100, su.lights.g1 = 100;
   }
-  const bool cross_green = su.lights.g0 > 50;  // phase 1 green throughout
+  const bool cross_green = !su.lights.red(1, 0.0);  // phase 1 (cross traffic) green now
   // Queue ahead of the ego at a red light.
   if (kind == "red_light" && mode == Approach && r.p(0.4)) {
     double s = s_line - 1.5;
@@ -650,6 +656,33 @@ void quantize(std::vector<Vec2>& v) {
 }
 void quantize(Pose2& p) { p.x = q3(p.x), p.y = q3(p.y), p.heading = q6(p.heading); }
 
+// Snapping to millimetres can fold a near-degenerate vertex run over itself (the inner offset of
+// a tight connector near its ends), and NAVSIM refuses a self-intersecting polygon: such a
+// connector gets its centreline's corridor, and a roadblock connector the union of its
+// (repaired) connectors, both snapped again.
+void repair_snapped_polygons(scene::Map& m) {
+  auto bad = [](const geom::Ring& r) { return !geom::ring_problem(r, false).empty(); };
+  for (auto& l : m.lane_connectors) {
+    if (!bad(l.polygon) || l.left_boundary.empty() || l.right_boundary.empty()) continue;
+    const double half = 0.5 * geom::dist(l.left_boundary.front(), l.right_boundary.front());
+    l.polygon = geom::corridor_ring(l.centerline, half);
+    quantize(l.polygon);
+  }
+  for (auto& r : m.roadblock_connectors) {
+    if (!bad(r.polygon)) continue;
+    std::vector<geom::Ring> parts;
+    for (auto& id : r.lane_connector_ids)
+      if (auto* lc = m.find_connector(id)) parts.push_back(lc->polygon);
+    auto rings = geom::exterior_rings(geom::union_all(parts));
+    if (rings.empty()) continue;
+    size_t best = 0;
+    for (size_t i = 1; i < rings.size(); ++i)
+      if (geom::ring_area(rings[i]) > geom::ring_area(rings[best])) best = i;
+    r.polygon = rings[best];
+    quantize(r.polygon);
+  }
+}
+
 void quantize_scene(scene::Scene& s) {
   for (auto& e : s.ego) quantize(e.rear_axle);
   for (auto& f : s.agent_frames)
@@ -667,6 +700,8 @@ void quantize_scene(scene::Scene& s) {
   for (auto* v : {&m.intersections, &m.walkways, &m.crosswalks, &m.carparks, &m.stop_polygons})
     for (auto& a : *v) quantize(a.polygon);
   for (auto& k : m.markings) quantize(k.line);
+  repair_snapped_polygons(m);
+  scene::orient_ccw(m);
   quantize(s.route_centerline);
   for (auto& l : m.lanes)
     if (l.speed_limit_mps) l.speed_limit_mps = q3(*l.speed_limit_mps);

@@ -89,7 +89,8 @@ TEST(TrajectoryFile, MissingTokenMarksSceneInvalidWithReason) {
   auto res = score_scenes(1, [&](size_t) { return cases[0].scene; }, agent, opt);
   ASSERT_EQ(res.size(), 1u);
   EXPECT_FALSE(res[0].valid);
-  EXPECT_NE(res[0].error.find("straight_good"), std::string::npos) << res[0].error;
+  // Cases carry NAVSIM-style tokens (SHA-1 of the name); the error names the scene by it.
+  EXPECT_NE(res[0].error.find(cases[0].scene.token), std::string::npos) << res[0].error;
 }
 
 TEST(TrajectoryFile, NaNPoseInCaseIsInvalidNotZero) {
@@ -101,7 +102,7 @@ TEST(TrajectoryFile, NaNPoseInCaseIsInvalidNotZero) {
   auto res = score_scenes(1, [&](size_t) { return sc; },
                           [](const scene::Scene& s, const SceneScorer&) { return s.trajectory; }, opt);
   EXPECT_FALSE(res[0].valid);
-  EXPECT_NE(res[0].error.find("straight_good"), std::string::npos) << res[0].error;
+  EXPECT_NE(res[0].error.find(sc.token), std::string::npos) << res[0].error;
   EXPECT_NE(res[0].error.find("not finite"), std::string::npos) << res[0].error;
 }
 

@@ -53,6 +53,7 @@ struct MetricRow {
   double ddc_max_m = 0;
   int tlc_step = -1;
   std::string tlc_token;
+  std::vector<int> tlc_hit_steps;  // every step whose footprint touches a red connector
   int lk_step = -1;
   // per-step flags for drawing
   std::vector<unsigned char> off_road, collided;

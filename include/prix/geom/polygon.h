@@ -3,6 +3,7 @@
 // Rings may be open or closed; they are closed when converted.
 #pragma once
 #include <memory>
+#include <string>
 #include <vector>
 
 #include "prix/geom/types.h"
@@ -68,6 +69,17 @@ class Prepared {
 
 // Exterior rings of a polygon / multipolygon (holes are dropped), closed.
 std::vector<Ring> exterior_rings(const Geometry& g);
+
+// What is wrong with a polygon's outer ring as a map polygon ("" if nothing): fewer than 3
+// distinct points, not a valid simple polygon (GEOS isValid reason with its location, e.g. a
+// self-intersection), or a clockwise ring when `need_ccw`.
+std::string ring_problem(const Ring& ring, bool need_ccw);
+
+// The corridor of a polyline: buffered by half_width with flat caps and round joins; always a
+// valid polygon, unlike joined offset curves on a bend tighter than half_width.
+Ring corridor_ring(const Polyline& line, double half_width);
+// The ring reversed if it is clockwise (shoelace area < 0), so map polygons are counter-clockwise.
+void make_ccw(Ring& ring);
 
 // Convenience on rings.
 bool rings_intersect(const Ring& a, const Ring& b);

@@ -7,6 +7,7 @@
 #pragma once
 #include <cstdint>
 #include <map>
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
@@ -171,6 +172,11 @@ struct Scene {
   // Optional trajectory carried by the source (golden cases): ego frame at t=0, 8x(x,y,h).
   std::vector<geom::Pose2> trajectory;
   double trajectory_interval_s = 0.5;
+
+  // NAVSIM v2.2 extended comfort (EC) compares the plan with the plan of the same log 0.5 s
+  // earlier. Sources holding whole logs pair scenes by log_name and start time; a source whose
+  // earlier frame is not a scene of its own (golden cases) carries it here, with its trajectory.
+  std::shared_ptr<const Scene> previous_frame;
 
   const EgoState& current() const { return ego.at(current_index); }
   // Future ego poses relative to the current rear-axle pose (NAVSIM get_future_trajectory).
