@@ -78,7 +78,9 @@ void write_report(const Opts& o, const std::vector<SceneResult>& res, const Agen
   in.title = "prix eval";
   in.version = version;
   in.meta = std::move(meta);
-  in.agents = {{o.agent.empty() ? "case" : o.agent, &res, agent}};
+  std::string name = o.agent.empty() ? "case" : o.agent;
+  if (name.rfind("checkpoint:", 0) == 0) name = "checkpoint " + fs::path(name.substr(11)).filename().string();
+  in.agents = {{name, &res, agent}};
   in.scenes = info;
   in.load_scene = std::move(load);
   auto st = report::write_html_report(o.out, in, o.report);

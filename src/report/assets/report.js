@@ -4,7 +4,7 @@
   var D = JSON.parse(document.getElementById('prix-data').textContent);
   var $ = function (id) { return document.getElementById(id); };
   var SVGNS = 'http://www.w3.org/2000/svg';
-  var PALETTE = ['#ffb300', '#e040fb', '#40c4ff', '#ff6e40', '#b2ff59', '#ff4081', '#7c4dff', '#ffd740'];
+  var PALETTE = ['#ffb300', '#e040fb', '#40c4ff', '#ff6e40', '#b2ff59', '#ff4081', '#7c4dff', '#ffd740', '#18ffff', '#ff9e80', '#c6ff00', '#ea80fc'];
   var EXPERT = '#43a047', PDM = '#00e5ff';
   var M = D.metrics, A = D.agents, S = D.scenes, N = S.token.length;
 
@@ -51,7 +51,7 @@
     A.forEach(function (a, ai) {
       var bins = new Array(20).fill(0), total = 0;
       a.score.forEach(function (v) { if (fin(v)) { bins[Math.min(19, Math.max(0, Math.floor(v * 20)))]++; total++; } });
-      var W = 300, H = 130, max = Math.max.apply(null, bins.concat([1]));
+      var W = 260, H = 120, max = Math.max.apply(null, bins.concat([1]));
       var card = document.createElement('div');
       card.className = 'card';
       card.innerHTML = '<div>' + esc(a.name) + ' <span class="note">(' + total + ' scored)</span></div>';
