@@ -365,7 +365,7 @@ Picture picture_scene(size_t i, const ReportInput& in, const ReportOptions& opt,
       cj["lines"] = lines;
       cams.push_back(cj);
     }
-    if (!any) why_no_images = "the scene has no camera images";
+    if (!any) why_no_images = "this scene carries none";
   }
   j["cameras"] = cams;
   if (cams.empty()) j["no_images"] = why_no_images;

@@ -278,7 +278,7 @@
     $('view').hidden = false;
     $('view').setAttribute('data-scene', i);
     $('v-title').innerHTML = 'scene ' + i + ' &middot; <span id="v-token">' + esc(S.token[i]) + '</span> &middot; ' + esc(S.kind[i]) +
-      (S.weather[i] ? ' &middot; ' + esc(S.weather[i]) : '') + (det ? '<span class="tag">' + (det.worst ? 'worst' : 'sample') + '</span>' : '');
+      (S.weather[i] ? ' &middot; ' + esc(S.weather[i]) : '') + (det ? '<span class="tag">' + (det.worst ? 'lowest-scored' : 'sampled') + '</span>' : '');
     var h = '<table class="grid" id="v-scores"><tr><th>agent</th><th>' + esc(D.score_name) + '</th>' +
       M.map(function (m) { return '<th>' + m + '</th>'; }).join('') + '<th>PDM-Closed</th><th>EP raw (m)</th></tr>';
     var fails = '';
