@@ -19,7 +19,7 @@ using namespace prix;
 using namespace prix::eval;
 
 struct Opts {
-  std::string cases, data, split = "test", agent, metric, out;
+  std::string cases, data, split = "test", agent, metric, out, traffic = "non-reactive";
   int threads = 1, worst = 5, bench = 0;
   report::ReportOptions report;
   bool no_report = false;
@@ -95,6 +95,9 @@ prix::app::Verb v("eval", "score agents with PDMS / EPDMS / nuScenes", [](CLI::A
   sub.add_option("--split", o->split, "split to score (with --data)")->capture_default_str();
   sub.add_option("--agent", o->agent, "expert | constant-velocity | pdm-closed | checkpoint:WEIGHTS | FILE (.safetensors / .json); default with --cases: the case's own trajectory");
   sub.add_option("--metric", o->metric, "pdms | epdms | nuscenes (default: pdms; nuscenes for nuScenes cases)");
+  sub.add_option("--traffic", o->traffic,
+                 "EPDMS traffic: non-reactive (log replay, one-stage default) or reactive (NAVSIM v2.2's IDM vehicles)")
+      ->capture_default_str();
   sub.add_option("--out", o->out, "report folder (summary.json, scenes.csv, summary.md, report.html)")->required();
   prix::app::add_threads_option(sub, o->threads, "scenes scored in parallel (default 1)");
   sub.add_option("--worst", o->worst, "PNG pictures of the N worst scenes")->capture_default_str()->check(CLI::Range(0, 1000));
@@ -123,6 +126,11 @@ prix::app::Verb v("eval", "score agents with PDMS / EPDMS / nuScenes", [](CLI::A
     opt.worst_pngs = o->worst;
     opt.bench_repeats = o->bench;
     opt.version = o->metric == "epdms" ? ScorerVersion::V2_2 : ScorerVersion::V1_1;
+    if (o->traffic != "non-reactive" && o->traffic != "reactive")
+      throw Error("unknown --traffic '" + o->traffic + "': use non-reactive or reactive");
+    if (o->traffic == "reactive" && opt.version != ScorerVersion::V2_2)
+      throw Error("--traffic reactive needs --metric epdms (NAVSIM v1.1 PDMS replays the log)");
+    opt.traffic = o->traffic == "reactive" ? Traffic::Reactive : Traffic::NonReactive;
     auto t0 = std::chrono::steady_clock::now();
     if (!o->cases.empty()) {
       std::vector<std::string> files;

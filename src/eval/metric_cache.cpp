@@ -194,35 +194,29 @@ struct TrackSample {
 };
 }  // namespace
 
-Observation build_gt_observation(const scene::Scene& sc, int num_steps) {
-  Observation obs;
-  obs.maps.resize(num_steps);
-  obs.step_to_map.resize(num_steps);
-  for (int i = 0; i < num_steps; ++i) obs.step_to_map[i] = i;
-  const double horizon = (num_steps - 1) * 0.1;
-  auto add_unique = [&](const std::string& tok, scene::AgentType type, double vx, double vy, double heading) {
-    if (obs.unique.count(tok)) return;
-    UniqueObject u;
-    u.type = type;
-    u.is_agent = !scene::is_static_type(type);
-    u.speed = u.is_agent ? std::hypot(vx, vy) : 0.0;
-    u.heading = heading;
-    obs.unique[tok] = u;
+TrafficFrames gt_traffic_frames(const scene::Scene& sc, int num_steps) {
+  TrafficFrames frames(num_steps);
+  auto object = [](const std::string& tok, const scene::Agent& a, const geom::Pose2& c, double vx, double vy) {
+    TrafficObject o;
+    o.token = tok;
+    o.type = a.type;
+    o.center = c;
+    o.length = a.box.length;
+    o.width = a.box.width;
+    const bool agent = !scene::is_static_type(a.type);
+    o.vx = agent ? vx : 0.0;
+    o.vy = agent ? vy : 0.0;
+    return o;
   };
+  const double horizon = (num_steps - 1) * 0.1;
   if (sc.agent_rate_hz >= 9.99) {
     // Already the 10 Hz grid: frame k is step k.
     for (auto& f : sc.agent_frames) {
       int k = static_cast<int>(std::lround(f.t_s * 10.0));
       if (k < 0 || k >= num_steps) continue;
-      for (auto& a : f.agents) {
-        obs.maps[k].push_back(make_obj(a.token, a.type, a.box.center, a.box.length, a.box.width));
-      }
+      for (auto& a : f.agents) frames[k].push_back(object(a.token, a, a.box.center, a.vx, a.vy));
     }
-    for (int k = 0; k < num_steps; ++k)
-      for (auto& f : sc.agent_frames)
-        if (static_cast<int>(std::lround(f.t_s * 10.0)) == k)
-          for (auto& a : f.agents) add_unique(a.token, a.type, a.vx, a.vy, a.box.center.heading);
-    return obs;
+    return frames;
   }
   // 2 Hz frames -> linear 10 Hz interpolation (MetricCacheProcessor._interpolate_gt_observation).
   struct Track {
@@ -266,9 +260,8 @@ Observation build_gt_observation(const scene::Scene& sc, int num_steps) {
       const Track& tr = tracks.at(tok);
       const scene::Agent& a0 = *tr.first;
       double t0 = tr.s.front().t, t1 = tr.s.back().t;
-      if (t0 == t1) {
-        obs.maps[k].push_back(make_obj(tok, a0.type, a0.box.center, a0.box.length, a0.box.width));
-        add_unique(tok, a0.type, a0.vx, a0.vy, a0.box.center.heading);
+      if (t0 == t1) {  // QUIRK (spec §1.2): a single-frame track is held at every step
+        frames[k].push_back(object(tok, a0, a0.box.center, a0.vx, a0.vy));
         continue;
       }
       if (!(t0 <= t && t <= t1)) continue;
@@ -277,12 +270,35 @@ Observation build_gt_observation(const scene::Scene& sc, int num_steps) {
       const TrackSample &lo = tr.s[i - 1], &hi = tr.s[i];
       auto lerp = [&](double a, double b) { return ((b - a) / (hi.t - lo.t)) * (t - lo.t) + a; };
       geom::Pose2 c{lerp(lo.x, hi.x), lerp(lo.y, hi.y), geom::wrap_angle(lerp(lo.h, hi.h))};
-      double vx = lerp(lo.vx, hi.vx), vy = lerp(lo.vy, hi.vy);
-      obs.maps[k].push_back(make_obj(tok, a0.type, c, a0.box.length, a0.box.width));
-      add_unique(tok, a0.type, vx, vy, c.heading);
+      frames[k].push_back(object(tok, a0, c, lerp(lo.vx, hi.vx), lerp(lo.vy, hi.vy)));
+    }
+  }
+  return frames;
+}
+
+Observation observation_from_frames(const TrafficFrames& frames) {
+  Observation obs;
+  const int n = static_cast<int>(frames.size());
+  obs.maps.resize(n);
+  obs.step_to_map.resize(n);
+  for (int k = 0; k < n; ++k) {
+    obs.step_to_map[k] = k;
+    for (auto& o : frames[k]) {
+      obs.maps[k].push_back(make_obj(o.token, o.type, o.center, o.length, o.width));
+      if (obs.unique.count(o.token)) continue;  // unique objects: first appearance
+      UniqueObject u;
+      u.type = o.type;
+      u.is_agent = !scene::is_static_type(o.type);
+      u.speed = u.is_agent ? std::hypot(o.vx, o.vy) : 0.0;
+      u.heading = o.center.heading;
+      obs.unique[o.token] = u;
     }
   }
   return obs;
+}
+
+Observation build_gt_observation(const scene::Scene& sc, int num_steps) {
+  return observation_from_frames(gt_traffic_frames(sc, num_steps));
 }
 
 }  // namespace prix::eval

@@ -114,7 +114,8 @@ std::shared_ptr<MetricCache> build_metric_cache(const scene::Scene& sc, ScorerVe
   return c;
 }
 
-SceneScorer::SceneScorer(const scene::Scene& sc, ScorerVersion version) : version_(version) {
+SceneScorer::SceneScorer(const scene::Scene& sc, ScorerVersion version, Traffic traffic)
+    : version_(version), traffic_(version == ScorerVersion::V2_2 ? traffic : Traffic::NonReactive) {
   try {
     // NAVSIM refuses such a scene before scoring (nuPlan map API / shapely); so do we, by name.
     auto bad = scene::map_polygon_problems(sc.map, false);
@@ -129,6 +130,10 @@ SceneScorer::SceneScorer(const scene::Scene& sc, ScorerVersion version) : versio
     cache_->corrected_route_roadblock_ids = pdm_.corrected_route_roadblock_ids;
     cache_->pdm_closed_speed_limit = pdm_.speed_limit_mps;
     if (version == ScorerVersion::V2_2) cache_->past_states = past_states(sc);
+    if (traffic_ == Traffic::Reactive) {
+      idm_map_ = std::make_shared<IdmMap>(sc.map);
+      gt_frames_ = std::make_shared<TrafficFrames>(gt_traffic_frames(sc, kNumStates));
+    }
     auto ref = reference_from_global(cache_->ego, pdm_.trajectory);
     pdm_states_ = simulate(cache_->initial, ref);
     pdm_row_ = score_proposal(pdm_states_, context(true));
@@ -137,7 +142,10 @@ SceneScorer::SceneScorer(const scene::Scene& sc, ScorerVersion version) : versio
       auto human = sc.future_trajectory(8);
       auto href = reference_from_local(cache_->ego, human, 0.5);
       States hs = simulate(cache_->initial, href);
-      std::vector<MetricRow> rows{score_proposal(hs, context(false))};
+      // The human gets its own traffic, reacting to the human's simulated states.
+      Observation hobs;
+      if (traffic_ == Traffic::Reactive) hobs = reacting_to(hs);
+      std::vector<MetricRow> rows{score_proposal(hs, context(false, traffic_ == Traffic::Reactive ? &hobs : nullptr))};
       aggregate_batch(rows, version);
       human_row_ = rows[0];
       has_human_ = true;
@@ -147,9 +155,13 @@ SceneScorer::SceneScorer(const scene::Scene& sc, ScorerVersion version) : versio
   }
 }
 
-ScoringContext SceneScorer::context(bool with_past) const {
+Observation SceneScorer::reacting_to(const States& states) const {
+  return reactive_observation(idm_traffic(*idm_map_, *gt_frames_, states), cache_->observation);
+}
+
+ScoringContext SceneScorer::context(bool with_past, const Observation* obs) const {
   ScoringContext ctx;
-  ctx.observation = &cache_->observation;
+  ctx.observation = obs ? obs : &cache_->observation;
   ctx.centerline = &cache_->centerline;
   ctx.route_lane_ids = &cache_->route_lane_ids;
   ctx.drivable = &cache_->drivable;
@@ -166,7 +178,14 @@ ScoredTrajectory SceneScorer::score(const std::vector<geom::Pose2>& poses, doubl
     throw Error("scene " + cache_->token + ": " + e.what());
   }
   out.simulated = simulate(cache_->initial, out.reference);
-  std::vector<MetricRow> rows{pdm_row_, score_proposal(out.simulated, context(true))};
+  std::vector<MetricRow> rows;
+  if (traffic_ == Traffic::Reactive) {
+    // One observation, driven by the agent's states, scores both rows (NAVSIM v2.2).
+    Observation obs = reacting_to(out.simulated);
+    rows = {score_proposal(pdm_states_, context(true, &obs)), score_proposal(out.simulated, context(true, &obs))};
+  } else {
+    rows = {pdm_row_, score_proposal(out.simulated, context(true))};
+  }
   aggregate_batch(rows, version_);
   out.pdm_row = rows[0];
   out.row = rows[1];

@@ -122,10 +122,11 @@ std::map<std::string, std::vector<geom::Pose2>> read_trajectories_file(const std
 namespace {
 // EC of a scene that carries its previous frame (golden cases): the agent plans that frame too,
 // both are scored, and the overlap of the two simulations decides EC (spec §2.3, §2.6).
-void score_previous_frame(const scene::Scene& prev, const scene::Scene& cur, const AgentFn& agent, ScoredTrajectory& st) {
+void score_previous_frame(const scene::Scene& prev, const scene::Scene& cur, const AgentFn& agent, Traffic traffic,
+                          ScoredTrajectory& st) {
   const double dt = static_cast<double>(cur.current().time_us - prev.current().time_us) / 1e6;
   if (!(dt > 0 && dt < 0.55)) throw Error("previous frame must start 0 < dt < 0.55 s before the scene (got " + std::to_string(dt) + " s)");
-  SceneScorer ps(prev, ScorerVersion::V2_2);
+  SceneScorer ps(prev, ScorerVersion::V2_2, traffic);
   auto traj = agent(prev, ps);
   const double interval = prev.trajectory_interval_s > 0 ? prev.trajectory_interval_s : 0.5;
   ScoredTrajectory pt = ps.score(traj, interval);
@@ -155,7 +156,7 @@ std::vector<SceneResult> score_scenes(size_t count, const std::function<scene::S
         r.start_time_s = static_cast<double>(s.current().time_us) / 1e6;
         r.synthetic = s.token.size() == 17;
         auto tb = std::chrono::steady_clock::now();
-        auto scorer = std::make_shared<SceneScorer>(s, opt.version);
+        auto scorer = std::make_shared<SceneScorer>(s, opt.version, opt.traffic);
         auto traj = agent(s, *scorer);
         const double interval = s.trajectory_interval_s > 0 ? s.trajectory_interval_s : 0.5;
         const size_t want = (size_t)std::lround(4.0 / interval);  // NAVSIM's 4 s horizon
@@ -184,7 +185,7 @@ std::vector<SceneResult> score_scenes(size_t count, const std::function<scene::S
           r.bench_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - b0).count();
           r.bench_count = opt.bench_repeats + (checksum < -1 ? 1 : 0);
         }
-        if (opt.version == ScorerVersion::V2_2 && s.previous_frame) score_previous_frame(*s.previous_frame, s, agent, st);
+        if (opt.version == ScorerVersion::V2_2 && s.previous_frame) score_previous_frame(*s.previous_frame, s, agent, opt.traffic, st);
         r.row = st.row;
         r.pdm_row = st.pdm_row;
         r.simulated = std::move(st.simulated);
@@ -381,6 +382,7 @@ void write_navsim_report(const std::string& dir, const std::vector<SceneResult>&
   json s;
   s["scorer_version"] = v2 ? "navsim-v2.2" : "navsim-v1.1";
   s["metric"] = v2 ? "epdms" : "pdms";
+  if (v2) s["traffic"] = opt.traffic == Traffic::Reactive ? "reactive (NAVSIM v2.2 IDM agents)" : "non-reactive (log replay)";
   s["scenes"] = results.size();
   s["valid_scenes"] = valid;
   s["invalid_scenes"] = static_cast<int>(results.size()) - valid;

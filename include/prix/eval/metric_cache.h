@@ -110,6 +110,21 @@ std::shared_ptr<MetricCache> build_metric_cache(const scene::Scene& scene, Score
 
 // Drivable map within the ±100 m square around the ego centre (spec §1.2 item 6).
 void build_drivable_map(const scene::Scene& scene, const geom::Vec2& ego_center, DrivableMap& out);
+// One object of one 10 Hz traffic frame (global box centre pose; global velocity).
+struct TrafficObject {
+  std::string token;
+  scene::AgentType type = scene::AgentType::Vehicle;
+  geom::Pose2 center;
+  double length = 0, width = 0;
+  double vx = 0, vy = 0;
+};
+using TrafficFrames = std::vector<std::vector<TrafficObject>>;  // [step][object]
+
+// The scene's ground-truth objects at 10 Hz, steps 0..num_steps-1 (2 Hz frames interpolated as
+// MetricCacheProcessor does, with its single-frame QUIRK).
+TrafficFrames gt_traffic_frames(const scene::Scene& scene, int num_steps);
+// Occupancy maps per step and the unique objects (first appearance decides type and speed).
+Observation observation_from_frames(const TrafficFrames& frames);
 // 10 Hz ground-truth observation from the scene's agent frames (steps 0..num_steps-1).
 Observation build_gt_observation(const scene::Scene& scene, int num_steps);
 

@@ -9,6 +9,7 @@
 
 #include "prix/eval/metric_cache.h"
 #include "prix/eval/pdm_closed.h"
+#include "prix/eval/reactive_traffic.h"
 #include "prix/eval/scorer.h"
 
 namespace prix::eval {
@@ -20,9 +21,13 @@ struct ScoredTrajectory {
   std::vector<TimedPose> reference;  // 41 interpolated reference states
 };
 
+// EPDMS traffic: the logged agents replayed (one-stage default) or NAVSIM v2.2's reactive IDM
+// vehicles (two-stage default, `traffic_agents: reactive`). v1.1 PDMS is always non-reactive.
+enum class Traffic { NonReactive, Reactive };
+
 class SceneScorer {
  public:
-  SceneScorer(const scene::Scene& scene, ScorerVersion version);
+  SceneScorer(const scene::Scene& scene, ScorerVersion version, Traffic traffic = Traffic::NonReactive);
   const MetricCache& cache() const { return *cache_; }
   const PdmClosedResult& pdm_closed() const { return pdm_; }
   ScorerVersion version() const { return version_; }
@@ -33,8 +38,13 @@ class SceneScorer {
   bool has_human() const { return has_human_; }
 
  private:
-  ScoringContext context(bool with_past) const;
+  ScoringContext context(bool with_past, const Observation* obs = nullptr) const;
+  // Reactive traffic: the observation the IDM vehicles make when the ego drives `states`.
+  Observation reacting_to(const States& states) const;
   ScorerVersion version_;
+  Traffic traffic_ = Traffic::NonReactive;
+  std::shared_ptr<const IdmMap> idm_map_;
+  std::shared_ptr<const TrafficFrames> gt_frames_;
   std::shared_ptr<MetricCache> cache_;
   PdmClosedResult pdm_;
   States pdm_states_;

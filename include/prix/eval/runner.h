@@ -46,6 +46,7 @@ using AgentFn = std::function<std::vector<geom::Pose2>(const scene::Scene&, cons
 
 struct RunOptions {
   ScorerVersion version = ScorerVersion::V1_1;
+  Traffic traffic = Traffic::NonReactive;  // EPDMS only
   int threads = 1;
   bool progress = true;
   int worst_pngs = 5;
