@@ -5,6 +5,7 @@
 
 #include "prix/core/error.h"
 #include "prix/eval/scorer.h"
+#include "prix/eval/scorer_params.h"
 
 namespace prix::eval {
 
@@ -183,12 +184,13 @@ std::array<bool, 6> comfort_v1(const States& s, const std::vector<double>& t) {
   auto amag = field(s, [](const SimState& q) { return std::hypot(q.ax, q.ay); });
   auto yaw = phase_unwrap(s);
   std::array<bool, 6> r{};
-  r[0] = within(round8(savgol(ax, n, 2)), -4.05, 2.40);
-  r[1] = within(round8(savgol(ay, n, 2)), -4.89, 4.89);
-  r[2] = within(round8(savgol(round8(savgol(amag, 8, 2)), n, 2, 1, dx)), -8.37, 8.37);
-  r[3] = within(round8(savgol(round8(savgol(ax, 8, 2)), n, 2, 1, dx)), -4.13, 4.13);
-  r[4] = within(round8(savgol(yaw, 5, 3, 2, dx)), -1.93, 1.93);
-  r[5] = within(round8(savgol(yaw, 5, 2, 1, dx)), -0.95, 0.95);
+  const ComfortBounds& B = navsim_scorer_params().comfort;
+  r[0] = within(round8(savgol(ax, n, 2)), B.min_lon_accel, B.max_lon_accel);
+  r[1] = within(round8(savgol(ay, n, 2)), -B.max_abs_lat_accel, B.max_abs_lat_accel);
+  r[2] = within(round8(savgol(round8(savgol(amag, 8, 2)), n, 2, 1, dx)), -B.max_abs_jerk, B.max_abs_jerk);
+  r[3] = within(round8(savgol(round8(savgol(ax, 8, 2)), n, 2, 1, dx)), -B.max_abs_lon_jerk, B.max_abs_lon_jerk);
+  r[4] = within(round8(savgol(yaw, 5, 3, 2, dx)), -B.max_abs_yaw_accel, B.max_abs_yaw_accel);
+  r[5] = within(round8(savgol(yaw, 5, 2, 1, dx)), -B.max_abs_yaw_rate, B.max_abs_yaw_rate);
   return r;
 }
 
@@ -201,12 +203,13 @@ std::array<bool, 6> comfort_v2(const States& s, const std::vector<double>& t) {
   auto yaw = phase_unwrap(s);
   std::array<bool, 6> r{};
   auto acx_s = round8(savgol(acx, 8, 2));
-  r[0] = within(acx_s, -4.05, 2.40);
-  r[1] = within(round8(savgol(acy, 8, 2)), -4.89, 4.89);
-  r[2] = within(round8(savgol(round8(savgol(amag, 8, 2)), 15, 2, 1, dx)), -8.37, 8.37);
-  r[3] = within(round8(savgol(acx_s, 15, 2, 1, dx)), -4.13, 4.13);
-  r[4] = within(round8(savgol(yaw, 5, 3, 2, dx)), -1.93, 1.93);
-  r[5] = within(round8(savgol(yaw, 5, 2, 1, dx)), -0.95, 0.95);
+  const ComfortBounds& B = navsim_scorer_params().comfort;
+  r[0] = within(acx_s, B.min_lon_accel, B.max_lon_accel);
+  r[1] = within(round8(savgol(acy, 8, 2)), -B.max_abs_lat_accel, B.max_abs_lat_accel);
+  r[2] = within(round8(savgol(round8(savgol(amag, 8, 2)), 15, 2, 1, dx)), -B.max_abs_jerk, B.max_abs_jerk);
+  r[3] = within(round8(savgol(acx_s, 15, 2, 1, dx)), -B.max_abs_lon_jerk, B.max_abs_lon_jerk);
+  r[4] = within(round8(savgol(yaw, 5, 3, 2, dx)), -B.max_abs_yaw_accel, B.max_abs_yaw_accel);
+  r[5] = within(round8(savgol(yaw, 5, 2, 1, dx)), -B.max_abs_yaw_rate, B.max_abs_yaw_rate);
   return r;
 }
 
@@ -239,7 +242,10 @@ EcResult extended_comfort(const States& cur, const States& prev, double delta_t_
   r.rms_jerk = rms[1];
   r.rms_yaw_rate = rms[2];
   r.rms_yaw_accel = rms[3];
-  r.ec = (rms[0] <= 0.7 && rms[1] <= 0.5 && rms[2] <= 0.1 && rms[3] <= 0.1) ? 1.0 : 0.0;
+  const ExtendedComfortBounds& B = navsim_scorer_params().extended_comfort;
+  r.ec = (rms[0] <= B.max_rms_accel && rms[1] <= B.max_rms_jerk && rms[2] <= B.max_rms_yaw_rate && rms[3] <= B.max_rms_yaw_accel)
+             ? 1.0
+             : 0.0;
   return r;
 }
 

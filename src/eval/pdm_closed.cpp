@@ -412,296 +412,368 @@ struct LateralPath {
   PdmPath path;
   geos::Geom corridor;
 };
-}  // namespace
 
-PdmClosedResult run_pdm_closed(const Scene& sc, const DrivableMap& drivable, ScorerVersion version) {
-  Graph g(sc.map);
-  PdmClosedResult res;
-  res.corrected_route_roadblock_ids = correct_route(sc);
-  std::unordered_map<std::string, const geom::Ring*> route_lanes;
-  for (auto& b : res.corrected_route_roadblock_ids)
+// ---- route utilities ----
+// Interior lanes of the corrected route, in route order, with their polygons.
+struct RouteLanes {
+  std::unordered_map<std::string, const geom::Ring*> polygons;
+  std::vector<std::string> ids;
+};
+RouteLanes route_lanes_of(const Graph& g, const std::vector<std::string>& corrected) {
+  RouteLanes r;
+  for (auto& b : corrected)
     for (auto& l : g.interior(b))
-      if (!route_lanes.count(l)) {
+      if (!r.polygons.count(l))
         if (const auto* p = g.lane_polygon(l)) {
-          route_lanes[l] = p;
-          res.route_lane_ids.push_back(l);
+          r.polygons[l] = p;
+          r.ids.push_back(l);
         }
-      }
-  const SimState ego = initial_sim_state(sc.current());
+  return r;
+}
+
+// Starting lane: the on-route lane under the rear axle whose nearest baseline heading is closest
+// to the ego's; else the route lane containing the centre, or the nearest to the footprint.
+std::string starting_lane(const Graph& g, const DrivableMap& drivable, const RouteLanes& route, const SimState& ego) {
   const EgoCoords ec = ego_coords(ego.x, ego.y, ego.heading);
-  std::unordered_set<std::string> route_lane_set(res.route_lane_ids.begin(), res.route_lane_ids.end());
-
-  // Starting lane.
+  std::unordered_set<std::string> on_route(route.ids.begin(), route.ids.end());
   std::string start;
-  {
-    geos::Geom pt = geos::point(ego.x, ego.y);
-    double best = std::numeric_limits<double>::infinity();
-    for (auto& p : drivable.polygons) {
-      if (!route_lane_set.count(p.id)) continue;
-      if (!geos::intersects(p.geom.get(), pt.get())) continue;
-      const auto* cl = g.lane_centerline(p.id);
-      if (!cl || cl->empty()) continue;
-      auto dp = discrete_path(*cl);
-      size_t idx;
-      nearest_vertex(*cl, ego.x, ego.y, idx);
-      double he = std::fabs(geom::wrap_angle(dp[idx].heading - ego.heading));
-      if (he < best) {
-        best = he;
-        start = p.id;
-      }
-    }
-    if (start.empty()) {
-      double closest = std::numeric_limits<double>::infinity();
-      geos::Geom fp = geos::polygon({ec.c[0], ec.c[1], ec.c[2], ec.c[3]});
-      geos::Geom cpt = geos::point(ec.c[4].x, ec.c[4].y);
-      for (auto& id : res.route_lane_ids) {
-        geos::Geom lp = geos::polygon(*route_lanes[id]);
-        if (GEOSContains_r(geos::ctx(), lp.get(), cpt.get()) == 1) {
-          start = id;
-          break;
-        }
-        double d = geos::distance(lp.get(), fp.get());
-        if (d < closest) {
-          closest = d;
-          start = id;
-        }
-      }
-    }
-    if (start.empty()) throw Error("PDM-Closed: no on-route starting lane");
-  }
-  res.starting_lane_id = start;
-  res.speed_limit_mps = g.lane_speed(start).value_or(15.0);
-
-  // Dijkstra centreline over on-route lanes.
-  {
-    std::string start_block = g.lane_block(start);
-    auto& rids = res.corrected_route_roadblock_ids;
-    size_t si = std::find(rids.begin(), rids.end(), start_block) - rids.begin();
-    if (si >= rids.size()) si = 0;
-    size_t ei = std::min(rids.size(), si + 30) - 1;
-    std::string goal_block = rids[ei];
-    auto lane_len = [&](const std::string& id) {
-      const auto* cl = g.lane_centerline(id);
-      double L = 0;
-      for (size_t i = 1; i < cl->size(); ++i) {
-        double dx = (*cl)[i].x - (*cl)[i - 1].x, dy = (*cl)[i].y - (*cl)[i - 1].y;
-        L += std::sqrt(dx * dx + dy * dy);
-      }
-      return L;
-    };
-    std::unordered_map<std::string, double> dist;
-    std::unordered_map<std::string, int> depth;
-    std::unordered_map<std::string, std::string> parent;
-    using QE = std::pair<double, std::string>;
-    std::priority_queue<QE, std::vector<QE>, std::greater<QE>> pq;
-    dist[start] = 1.0;
-    depth[start] = 1;
-    pq.push({1.0, start});
-    std::string end;
-    std::unordered_set<std::string> done;
-    while (!pq.empty()) {
-      auto [d, cur] = pq.top();
-      pq.pop();
-      if (done.count(cur)) continue;
-      done.insert(cur);
-      if (g.lane_block(cur) == goal_block) {
-        end = cur;
-        break;
-      }
-      for (auto& n : g.lane_outgoing(cur)) {
-        if (!route_lane_set.count(n)) continue;
-        double nd = d + lane_len(n);
-        if (!dist.count(n) || nd < dist[n]) {
-          dist[n] = nd;
-          depth[n] = depth[cur] + 1;
-          parent[n] = cur;
-          pq.push({nd, n});
-        }
-      }
-    }
-    if (end.empty()) {
-      int maxd = -1;
-      double bestd = 0;
-      for (auto& id : done) {
-        int dp = depth[id];
-        if (dp > maxd || (dp == maxd && dist[id] < bestd)) {
-          maxd = dp;
-          bestd = dist[id];
-          end = id;
-        }
-      }
-    }
-    std::vector<std::string> plan;
-    for (std::string x = end;; x = parent[x]) {
-      plan.push_back(x);
-      if (x == start) break;
-    }
-    std::reverse(plan.begin(), plan.end());
-    for (auto& id : plan) {
-      auto dp = discrete_path(*g.lane_centerline(id));
-      res.centerline.insert(res.centerline.end(), dp.begin(), dp.end());
+  geos::Geom pt = geos::point(ego.x, ego.y);
+  double best = std::numeric_limits<double>::infinity();
+  for (auto& p : drivable.polygons) {
+    if (!on_route.count(p.id)) continue;
+    if (!geos::intersects(p.geom.get(), pt.get())) continue;
+    const auto* cl = g.lane_centerline(p.id);
+    if (!cl || cl->empty()) continue;
+    auto dp = discrete_path(*cl);
+    size_t idx;
+    nearest_vertex(*cl, ego.x, ego.y, idx);
+    double he = std::fabs(geom::wrap_angle(dp[idx].heading - ego.heading));
+    if (he < best) {
+      best = he;
+      start = p.id;
     }
   }
+  if (!start.empty()) return start;
+  double closest = std::numeric_limits<double>::infinity();
+  geos::Geom fp = geos::polygon({ec.c[0], ec.c[1], ec.c[2], ec.c[3]});
+  geos::Geom cpt = geos::point(ec.c[4].x, ec.c[4].y);
+  for (auto& id : route.ids) {
+    geos::Geom lp = geos::polygon(*route.polygons.at(id));
+    if (GEOSContains_r(geos::ctx(), lp.get(), cpt.get()) == 1) return id;
+    double d = geos::distance(lp.get(), fp.get());
+    if (d < closest) {
+      closest = d;
+      start = id;
+    }
+  }
+  if (start.empty()) throw Error("PDM-Closed: no on-route starting lane");
+  return start;
+}
 
-  // Proposal paths: centreline, -1 m, +1 m.
-  std::vector<LateralPath> paths(3);
-  const double offsets[3] = {0.0, -1.0, 1.0};
-  for (int l = 0; l < 3; ++l) {
-    std::vector<geom::Pose2> dp = res.centerline;
+// ---- lane graph search ----
+// Dijkstra over on-route lanes from the starting lane to a lane of the roadblock `search_depth`
+// blocks ahead (else the deepest lane reached); the plan's baselines form the centreline.
+std::vector<geom::Pose2> dijkstra_centerline(const Graph& g, const std::string& start,
+                                             const std::vector<std::string>& rids, const RouteLanes& route,
+                                             const PdmClosedParams& P) {
+  std::unordered_set<std::string> on_route(route.ids.begin(), route.ids.end());
+  std::string start_block = g.lane_block(start);
+  size_t si = std::find(rids.begin(), rids.end(), start_block) - rids.begin();
+  if (si >= rids.size()) si = 0;
+  size_t ei = std::min(rids.size(), si + P.search_depth_roadblocks) - 1;
+  std::string goal_block = rids[ei];
+  auto lane_len = [&](const std::string& id) {
+    const auto* cl = g.lane_centerline(id);
+    double L = 0;
+    for (size_t i = 1; i < cl->size(); ++i) {
+      double dx = (*cl)[i].x - (*cl)[i - 1].x, dy = (*cl)[i].y - (*cl)[i - 1].y;
+      L += std::sqrt(dx * dx + dy * dy);
+    }
+    return L;
+  };
+  std::unordered_map<std::string, double> dist;
+  std::unordered_map<std::string, int> depth;
+  std::unordered_map<std::string, std::string> parent;
+  using QE = std::pair<double, std::string>;
+  std::priority_queue<QE, std::vector<QE>, std::greater<QE>> pq;
+  dist[start] = 1.0;
+  depth[start] = 1;
+  pq.push({1.0, start});
+  std::string end;
+  std::unordered_set<std::string> done;
+  while (!pq.empty()) {
+    auto [d, cur] = pq.top();
+    pq.pop();
+    if (done.count(cur)) continue;
+    done.insert(cur);
+    if (g.lane_block(cur) == goal_block) {
+      end = cur;
+      break;
+    }
+    for (auto& n : g.lane_outgoing(cur)) {
+      if (!on_route.count(n)) continue;
+      double nd = d + lane_len(n);
+      if (!dist.count(n) || nd < dist[n]) {
+        dist[n] = nd;
+        depth[n] = depth[cur] + 1;
+        parent[n] = cur;
+        pq.push({nd, n});
+      }
+    }
+  }
+  if (end.empty()) {
+    int maxd = -1;
+    double bestd = 0;
+    for (auto& id : done) {
+      int dp = depth[id];
+      if (dp > maxd || (dp == maxd && dist[id] < bestd)) {
+        maxd = dp;
+        bestd = dist[id];
+        end = id;
+      }
+    }
+  }
+  std::vector<std::string> plan;
+  for (std::string x = end;; x = parent[x]) {
+    plan.push_back(x);
+    if (x == start) break;
+  }
+  std::reverse(plan.begin(), plan.end());
+  std::vector<geom::Pose2> centerline;
+  for (auto& id : plan) {
+    auto dp = discrete_path(*g.lane_centerline(id));
+    centerline.insert(centerline.end(), dp.begin(), dp.end());
+  }
+  return centerline;
+}
+
+// ---- proposals ----
+// The centreline shifted laterally by each offset (left positive).
+std::vector<LateralPath> lateral_paths(const std::vector<geom::Pose2>& centerline, const PdmClosedParams& P) {
+  std::vector<LateralPath> paths(P.lateral_offsets_m.size());
+  for (size_t l = 0; l < paths.size(); ++l) {
+    std::vector<geom::Pose2> dp = centerline;
     if (l > 0)
       for (auto& s : dp) {
         double th = s.heading + M_PI / 2.0;
-        s.x = s.x + std::cos(th) * offsets[l];
-        s.y = s.y + std::sin(th) * offsets[l];
+        s.x = s.x + std::cos(th) * P.lateral_offsets_m[l];
+        s.y = s.y + std::sin(th) * P.lateral_offsets_m[l];
       }
     paths[l].path.build(dp);
   }
-  const double fractions[5] = {0.2, 0.4, 0.6, 0.8, 1.0};
-  double targets[5];
-  for (int i = 0; i < 5; ++i) targets[i] = fractions[i] * res.speed_limit_mps;
-  const double max_target = *std::max_element(targets, targets + 5);
+  return paths;
+}
 
-  Observation fobs = forecast_observation(sc, route_lanes, res.route_lane_ids, ego);
-  std::unordered_set<std::string> collided(fobs.collided_track_ids.begin(), fobs.collided_track_ids.end());
+// The 15 IDM proposals (3 lateral paths x 5 target speeds) rolled out along their paths against
+// the forecast observation, the leading object re-read every other step.
+class ProposalRollout {
+ public:
+  ProposalRollout(std::vector<LateralPath>& paths, const Observation& fobs, double speed_limit, const PdmClosedParams& P)
+      : paths_(paths), fobs_(fobs), P_(P), collided_(fobs.collided_track_ids.begin(), fobs.collided_track_ids.end()) {
+    for (double f : P.target_fractions) targets_.push_back(f * speed_limit);
+    max_target_ = *std::max_element(targets_.begin(), targets_.end());
+    const size_t n = paths.size() * targets_.size();
+    idm_.assign(n, std::vector<Idm>(P.trajectory_steps + 1));
+    lead_.assign(n, std::vector<Lead>(P.trajectory_steps + 1));
+    se2_.assign(n, std::vector<geom::Pose2>(P.trajectory_steps + 1));
+  }
+  int proposals() const { return static_cast<int>(idm_.size()); }
+  int lateral_of(int p) const { return p / static_cast<int>(targets_.size()); }
+  std::vector<int> proposals_of(int lat) const {
+    std::vector<int> v;
+    for (size_t lon = 0; lon < targets_.size(); ++lon) v.push_back(lat * static_cast<int>(targets_.size()) + lon);
+    return v;
+  }
+  void start(int lat, const SimState& ego) {
+    double p0 = paths_[lat].path.project(ego.x, ego.y);
+    geom::Pose2 s0 = paths_[lat].path.interpolate(p0);
+    for (int p : proposals_of(lat)) {
+      idm_[p][0] = {p0, ego.vx};
+      se2_[p][0] = s0;
+    }
+  }
+  void step(int lat, const std::vector<int>& props, int t) {
+    if (t % 2 != 0) {
+      for (int p : props) lead_[p][t] = lead_[p][t - 1];
+    } else {
+      update_leads(lat, props, t);
+    }
+    for (int p : props) idm_update(lat, p, t);
+  }
+  const std::vector<geom::Pose2>& poses(int p) const { return se2_[p]; }
 
-  const int kTraj = 50, kProp = 40;
+ private:
   struct Idm {
     double x = 0, v = 0;
   };
   struct Lead {
     double x = 0, v = 0, lr = 0;
   };
-  std::vector<std::vector<Idm>> idm(15, std::vector<Idm>(kTraj + 1));
-  std::vector<std::vector<Lead>> lead(15, std::vector<Lead>(kTraj + 1));
-  std::vector<std::vector<geom::Pose2>> se2(15, std::vector<geom::Pose2>(kTraj + 1));
 
-  auto step = [&](int lat, const std::vector<int>& props, int t) {
-    LateralPath& lp = paths[lat];
-    // leading agents
-    if (t % 2 != 0) {
-      for (int p : props) lead[p][t] = lead[p][t - 1];
+  // The corridor ahead of the path (ego width, square caps), built once per path.
+  const geos::Geom& corridor(int lat, const std::vector<int>& props) {
+    LateralPath& lp = paths_[lat];
+    if (lp.corridor) return lp.corridor;
+    double a = idm_[props[0]][0].x;
+    double b = a + std::fabs(max_target_) * P_.trajectory_steps * kDt;
+    a = std::clamp(a, 0.0, lp.path.length());
+    b = std::clamp(b, 0.0, lp.path.length());
+    std::vector<geom::Vec2> pts;
+    for (size_t i = 0; i < lp.path.states.size(); ++i)
+      if (a <= lp.path.progress[i] && lp.path.progress[i] <= b) pts.push_back({lp.path.states[i].x, lp.path.states[i].y});
+    geos::Geom line;
+    if (pts.size() > 1) {
+      line = geos::linestring(pts);
     } else {
-      if (!lp.corridor) {
-        double a = idm[props[0]][0].x;
-        double b = a + std::fabs(max_target) * kTraj * 0.1;
-        a = std::clamp(a, 0.0, lp.path.length());
-        b = std::clamp(b, 0.0, lp.path.length());
-        std::vector<geom::Vec2> pts;
-        for (size_t i = 0; i < lp.path.states.size(); ++i)
-          if (a <= lp.path.progress[i] && lp.path.progress[i] <= b) pts.push_back({lp.path.states[i].x, lp.path.states[i].y});
-        geos::Geom line;
-        if (pts.size() > 1) {
-          line = geos::linestring(pts);
-        } else {
-          geom::Vec2 pa = geos::interpolate(lp.path.line.get(), a), pb = geos::interpolate(lp.path.line.get(), b);
-          std::vector<geom::Vec2> sub{pa};
-          for (size_t i = 0; i < lp.path.states.size(); ++i)
-            if (a < lp.path.progress[i] && lp.path.progress[i] < b) sub.push_back({lp.path.states[i].x, lp.path.states[i].y});
-          sub.push_back(pb);
-          line = geos::linestring(sub);
-        }
-        lp.corridor = geos::buffer(line.get(), scene::EgoVehicle::kWidth / 2.0, GEOSBUF_CAP_SQUARE);
-      }
-      const auto& objs = fobs.at(t);
-      std::vector<std::pair<const ObsObject*, double>> prog;
-      for (auto& o : objs) {
-        if (!geos::intersects(o.geom.get(), lp.corridor.get())) continue;
-        if (collided.count(o.token)) continue;
-        prog.push_back({&o, lp.path.project(o.centroid.x, o.centroid.y)});
-      }
-      Lead scratch;
-      for (int p : props) {
-        double cur = idm[p][t - 1].x;
-        std::vector<std::pair<const ObsObject*, double>> ahead;
-        for (auto& pr : prog)
-          if (pr.second > cur) ahead.push_back(pr);
-        if (!ahead.empty()) {
-          const auto& s = se2[p][t - 1];
-          EgoCoords c = ego_coords(s.x, s.y, s.heading);
-          geos::Geom ep = geos::polygon({c.c[0], c.c[1], c.c[2], c.c[3]});
-          double best = std::numeric_limits<double>::infinity();
-          const ObsObject* nearest = nullptr;
-          for (auto& a : ahead) {
-            double d = geos::distance(ep.get(), a.first->geom.get());
-            if (d < best) {
-              best = d;
-              nearest = a.first;
-            }
-          }
-          scratch.x = cur + best;
-          if (!nearest->red_light) {
-            const auto& u = fobs.unique.at(nearest->token);
-            if (u.is_agent) {
-              double rel = geom::wrap_angle(u.heading - s.heading);
-              scratch.v = std::cos(rel) * u.speed + (-std::sin(rel)) * 0.0;
-            } else {
-              scratch.v = 0.0;
-            }
-          }
-        } else {
-          scratch.x = paths[lat].path.length();
-          scratch.lr = scene::EgoVehicle::kLength / 2.0;
-        }
-        lead[p][t] = scratch;
-      }
+      geom::Vec2 pa = geos::interpolate(lp.path.line.get(), a), pb = geos::interpolate(lp.path.line.get(), b);
+      std::vector<geom::Vec2> sub{pa};
+      for (size_t i = 0; i < lp.path.states.size(); ++i)
+        if (a < lp.path.progress[i] && lp.path.progress[i] < b) sub.push_back({lp.path.states[i].x, lp.path.states[i].y});
+      sub.push_back(pb);
+      line = geos::linestring(sub);
     }
-    // IDM
-    for (int p : props) {
-      int lon = p % 5;
-      const Idm& s = idm[p][t - 1];
-      const Lead& L = lead[p][t];
-      const double s0 = 1.0, T = 1.5, amax = 1.5, b = 3.0;
-      double s_star = s0 + s.v * T + (s.v * (s.v - L.v)) / (2 * std::sqrt(amax * b));
-      double s_alpha = std::max(L.x - s.x - L.lr, s0);
-      double ratio = s_star / s_alpha;
-      double vdot = amax * (1 - std::pow(s.v / targets[lon], 10) - ratio * ratio);
-      vdot = std::clamp(vdot, -b, amax);
-      idm[p][t].x = s.x + 0.1 * s.v;
-      idm[p][t].v = s.v + 0.1 * vdot;
-      se2[p][t] = lp.path.interpolate(idm[p][t].x);
-    }
-  };
-
-  for (int lat = 0; lat < 3; ++lat) {
-    std::vector<int> props;
-    for (int lon = 0; lon < 5; ++lon) props.push_back(lat * 5 + lon);
-    double p0 = paths[lat].path.project(ego.x, ego.y);
-    geom::Pose2 s0 = paths[lat].path.interpolate(p0);
-    for (int p : props) {
-      idm[p][0] = {p0, ego.vx};
-      se2[p][0] = s0;
-    }
-    for (int t = 1; t <= kProp; ++t) step(lat, props, t);
+    lp.corridor = geos::buffer(line.get(), scene::EgoVehicle::kWidth / 2.0, GEOSBUF_CAP_SQUARE);
+    return lp.corridor;
   }
 
-  // Simulate and score the 15 proposals.
-  DrivableMap const& dm = drivable;
+  // Leading object per proposal: the nearest object in the corridor ahead of its progress
+  // (distance from the ego footprint), else the path's end.
+  void update_leads(int lat, const std::vector<int>& props, int t) {
+    const LateralPath& lp = paths_[lat];
+    const geos::Geom& corr = corridor(lat, props);
+    std::vector<std::pair<const ObsObject*, double>> prog;
+    for (auto& o : fobs_.at(t)) {
+      if (!geos::intersects(o.geom.get(), corr.get())) continue;
+      if (collided_.count(o.token)) continue;
+      prog.push_back({&o, lp.path.project(o.centroid.x, o.centroid.y)});
+    }
+    Lead scratch;  // NB: carried from proposal to proposal, as the official code's buffer is
+    for (int p : props) {
+      double cur = idm_[p][t - 1].x;
+      std::vector<std::pair<const ObsObject*, double>> ahead;
+      for (auto& pr : prog)
+        if (pr.second > cur) ahead.push_back(pr);
+      if (!ahead.empty()) {
+        const auto& s = se2_[p][t - 1];
+        EgoCoords c = ego_coords(s.x, s.y, s.heading);
+        geos::Geom ep = geos::polygon({c.c[0], c.c[1], c.c[2], c.c[3]});
+        double best = std::numeric_limits<double>::infinity();
+        const ObsObject* nearest = nullptr;
+        for (auto& a : ahead) {
+          double d = geos::distance(ep.get(), a.first->geom.get());
+          if (d < best) {
+            best = d;
+            nearest = a.first;
+          }
+        }
+        scratch.x = cur + best;
+        if (!nearest->red_light) {
+          const auto& u = fobs_.unique.at(nearest->token);
+          if (u.is_agent) {
+            double rel = geom::wrap_angle(u.heading - s.heading);
+            scratch.v = std::cos(rel) * u.speed + (-std::sin(rel)) * 0.0;
+          } else {
+            scratch.v = 0.0;
+          }
+        }
+      } else {
+        scratch.x = lp.path.length();
+        scratch.lr = scene::EgoVehicle::kLength / 2.0;
+      }
+      lead_[p][t] = scratch;
+    }
+  }
+
+  // PDM's IDM policy (exponent 10), forward Euler along the path.
+  void idm_update(int lat, int p, int t) {
+    const int lon = p % static_cast<int>(targets_.size());
+    const Idm& s = idm_[p][t - 1];
+    const Lead& L = lead_[p][t];
+    const double s0 = P_.idm_min_gap_m, T = P_.idm_headway_s, amax = P_.idm_accel_max, b = P_.idm_decel_max;
+    double s_star = s0 + s.v * T + (s.v * (s.v - L.v)) / (2 * std::sqrt(amax * b));
+    double s_alpha = std::max(L.x - s.x - L.lr, s0);
+    double ratio = s_star / s_alpha;
+    double vdot = amax * (1 - std::pow(s.v / targets_[lon], P_.idm_exponent) - ratio * ratio);
+    vdot = std::clamp(vdot, -b, amax);
+    idm_[p][t].x = s.x + kDt * s.v;
+    idm_[p][t].v = s.v + kDt * vdot;
+    se2_[p][t] = paths_[lat].path.interpolate(idm_[p][t].x);
+  }
+
+  std::vector<LateralPath>& paths_;
+  const Observation& fobs_;
+  const PdmClosedParams& P_;
+  std::unordered_set<std::string> collided_;
+  std::vector<double> targets_;
+  double max_target_ = 0;
+  std::vector<std::vector<Idm>> idm_;
+  std::vector<std::vector<Lead>> lead_;
+  std::vector<std::vector<geom::Pose2>> se2_;
+};
+
+// ---- scoring ----
+// Simulates and scores every proposal over the proposal horizon; the best PDM score wins
+// (first on ties).
+int choose_proposal(const ProposalRollout& roll, const SimState& ego, const std::vector<geom::Pose2>& centerline,
+                    const std::vector<std::string>& route_lane_ids, const Observation& fobs, const DrivableMap& drivable,
+                    ScorerVersion version, const PdmClosedParams& P) {
   PdmPath centre;
-  centre.build(res.centerline);
+  centre.build(centerline);
   ScoringContext ctx;
   ctx.observation = &fobs;
   ctx.centerline = &centre;
-  ctx.route_lane_ids = &res.route_lane_ids;
-  ctx.drivable = &dm;
+  ctx.route_lane_ids = &route_lane_ids;
+  ctx.drivable = &drivable;
   ctx.version = version;
   std::vector<MetricRow> rows;
-  for (int p = 0; p < 15; ++p) {
-    std::vector<geom::Pose2> ref(se2[p].begin(), se2[p].begin() + kProp + 1);
+  for (int p = 0; p < roll.proposals(); ++p) {
+    std::vector<geom::Pose2> ref(roll.poses(p).begin(), roll.poses(p).begin() + P.proposal_steps + 1);
     States st = simulate(ego, ref);
     rows.push_back(score_proposal(st, ctx));
   }
   aggregate_batch(rows, version);
   int best = 0;
-  for (int p = 1; p < 15; ++p)
+  for (int p = 1; p < roll.proposals(); ++p)
     if (rows[p].pdm_score > rows[best].pdm_score) best = p;
+  return best;
+}
+}  // namespace
+
+const PdmClosedParams& pdm_closed_params() {
+  static const PdmClosedParams p;
+  return p;
+}
+
+PdmClosedResult run_pdm_closed(const Scene& sc, const DrivableMap& drivable, ScorerVersion version) {
+  const PdmClosedParams& P = pdm_closed_params();
+  Graph g(sc.map);
+  PdmClosedResult res;
+  res.corrected_route_roadblock_ids = correct_route(sc);
+  const RouteLanes route = route_lanes_of(g, res.corrected_route_roadblock_ids);
+  res.route_lane_ids = route.ids;
+  const SimState ego = initial_sim_state(sc.current());
+  res.starting_lane_id = starting_lane(g, drivable, route, ego);
+  res.speed_limit_mps = g.lane_speed(res.starting_lane_id).value_or(P.default_speed_limit_mps);
+  res.centerline = dijkstra_centerline(g, res.starting_lane_id, res.corrected_route_roadblock_ids, route, P);
+
+  std::vector<LateralPath> paths = lateral_paths(res.centerline, P);
+  Observation fobs = forecast_observation(sc, route.polygons, res.route_lane_ids, ego);
+  ProposalRollout roll(paths, fobs, res.speed_limit_mps, P);
+  for (int lat = 0; lat < static_cast<int>(paths.size()); ++lat) {
+    roll.start(lat, ego);
+    const auto props = roll.proposals_of(lat);
+    for (int t = 1; t <= P.proposal_steps; ++t) roll.step(lat, props, t);
+  }
+  const int best = choose_proposal(roll, ego, res.centerline, res.route_lane_ids, fobs, drivable, version, P);
   res.chosen_proposal = best;
-  for (int t = kProp + 1; t <= kTraj; ++t) step(best / 5, {best}, t);
-  for (int t = 0; t <= kTraj; ++t) {
+  // The chosen proposal continues to the 5 s trajectory horizon.
+  for (int t = P.proposal_steps + 1; t <= P.trajectory_steps; ++t) roll.step(roll.lateral_of(best), {best}, t);
+  for (int t = 0; t <= P.trajectory_steps; ++t) {
     TimedPose tp;
     tp.time_us = sc.current().time_us + static_cast<int64_t>(t) * 100000;
-    tp.x = se2[best][t].x;
-    tp.y = se2[best][t].y;
-    tp.heading = se2[best][t].heading;
+    tp.x = roll.poses(best)[t].x;
+    tp.y = roll.poses(best)[t].y;
+    tp.heading = roll.poses(best)[t].heading;
     res.trajectory.push_back(tp);
   }
   return res;

@@ -5,11 +5,10 @@
 #include <unordered_set>
 
 #include "prix/core/error.h"
+#include "prix/eval/scorer_params.h"
 
 namespace prix::eval {
 namespace {
-constexpr double kStoppedEgoCollision = 5e-2;
-constexpr double kStoppedTtc = 5e-3;
 
 // nuPlan get_agent_relative_angle: arccos of the normalised dot product (NaN when undefined).
 double relative_angle(const SimState& e, const geom::Vec2& o) {
@@ -23,11 +22,11 @@ double relative_angle(const SimState& e, const geom::Vec2& o) {
   ay /= an;
   return std::acos(ex * ax + ey * ay);
 }
-bool is_ahead(const SimState& e, const geom::Vec2& o) {
-  return std::fabs(relative_angle(e, o)) < 30.0 * (M_PI / 180.0);
+bool is_ahead(const SimState& e, const geom::Vec2& o, const ScorerParams& P) {
+  return std::fabs(relative_angle(e, o)) < P.ahead_angle_deg * (M_PI / 180.0);
 }
-bool is_behind(const SimState& e, const geom::Vec2& o) {
-  return std::fabs(relative_angle(e, o)) > 150.0 * (M_PI / 180.0);
+bool is_behind(const SimState& e, const geom::Vec2& o, const ScorerParams& P) {
+  return std::fabs(relative_angle(e, o)) > P.behind_angle_deg * (M_PI / 180.0);
 }
 
 struct EgoArea {
@@ -75,192 +74,267 @@ geos::Geom ring_polygon(const geom::Vec2* c) {
 }
 }  // namespace
 
-MetricRow score_proposal(const States& st, const ScoringContext& ctx) {
-  const auto& obs = *ctx.observation;
-  const auto& map = *ctx.drivable;
-  const bool v2 = ctx.version == ScorerVersion::V2_2;
-  const int T = static_cast<int>(st.size());
+namespace {
+// The ego footprint of every simulated state, computed once per proposal and read by every metric.
+struct ProposalGeometry {
+  int T = 0;
+  std::vector<EgoCoords> coords;
+  std::vector<EgoArea> areas;
+  std::vector<geos::Geom> polys;
+  std::vector<geos::BBox> bbs;
+};
+
+ProposalGeometry proposal_geometry(const States& st, const ScoringContext& ctx) {
   std::unordered_set<std::string> route(ctx.route_lane_ids->begin(), ctx.route_lane_ids->end());
-  MetricRow row;
-  row.off_road.assign(T, 0);
-  row.collided.assign(T, 0);
-
-  std::vector<EgoCoords> coords(T);
-  std::vector<EgoArea> areas(T);
-  std::vector<geos::Geom> polys(T);
-  std::vector<geos::BBox> bbs(T);
-  for (int t = 0; t < T; ++t) {
-    coords[t] = ego_coords(st[t].x, st[t].y, st[t].heading);
-    areas[t] = ego_area(coords[t], map, route);
-    polys[t] = ring_polygon(coords[t].c);
-    bbs[t] = geos::bbox_of({coords[t].c[0], coords[t].c[1], coords[t].c[2], coords[t].c[3]});
-    row.off_road[t] = areas[t].non_drivable;
+  ProposalGeometry g;
+  g.T = static_cast<int>(st.size());
+  g.coords.resize(g.T);
+  g.areas.resize(g.T);
+  g.polys.resize(g.T);
+  g.bbs.resize(g.T);
+  for (int t = 0; t < g.T; ++t) {
+    g.coords[t] = ego_coords(st[t].x, st[t].y, st[t].heading);
+    g.areas[t] = ego_area(g.coords[t], *ctx.drivable, route);
+    g.polys[t] = ring_polygon(g.coords[t].c);
+    g.bbs[t] = geos::bbox_of({g.coords[t].c[0], g.coords[t].c[1], g.coords[t].c[2], g.coords[t].c[3]});
   }
+  return g;
+}
 
-  // NC
-  {
-    std::unordered_set<std::string> ignore(obs.collided_track_ids.begin(), obs.collided_track_ids.end());
-    for (int t = 0; t < T && row.nc > 0.0; ++t) {
-      for (const auto& o : obs.at(t)) {
-        if (o.red_light || o.token.find("red_light") != std::string::npos || ignore.count(o.token)) continue;
-        if (!o.bbox.overlaps(bbs[t]) || !geos::intersects(polys[t].get(), o.geom.get())) continue;
-        const UniqueObject& u = obs.unique.at(o.token);
-        double speed = std::hypot(st[t].vx, st[t].vy);
-        std::string kind;
-        if (speed <= kStoppedEgoCollision) {
-          kind = "stopped_ego";
-        } else if (!u.is_agent || u.speed <= kStoppedEgoCollision) {
-          kind = "stopped_track";
-        } else if (is_behind(st[t], o.centroid)) {
-          kind = "active_rear";
-        } else {
-          geos::Geom bumper = geos::linestring({coords[t].c[0], coords[t].c[3]});
-          kind = geos::intersects(bumper.get(), o.geom.get()) ? "active_front" : "active_lateral";
-        }
-        bool at_fault = kind == "stopped_track" || kind == "active_front" ||
-                        (kind == "active_lateral" && (areas[t].multiple_lanes || areas[t].non_drivable));
-        if (at_fault) {
-          double v = u.is_agent ? 0.0 : 0.5;
-          row.collided[t] = 1;
-          if (v < row.nc || row.collision_step < 0) {
-            if (row.collision_step < 0) row.collision_step = t;
-            if (v < row.nc || row.collision_token.empty()) {
-              row.collision_token = o.token;
-              row.collision_kind = kind;
-            }
+bool is_red_light(const ObsObject& o) { return o.red_light || o.token.find("red_light") != std::string::npos; }
+
+// NC (§1.6): at-fault collisions; a track hit not at fault is ignored from then on.
+void no_at_fault_collisions(const States& st, const ProposalGeometry& g, const ScoringContext& ctx, const ScorerParams& P,
+                            MetricRow& row) {
+  const auto& obs = *ctx.observation;
+  std::unordered_set<std::string> ignore(obs.collided_track_ids.begin(), obs.collided_track_ids.end());
+  for (int t = 0; t < g.T && row.nc > 0.0; ++t) {
+    for (const auto& o : obs.at(t)) {
+      if (is_red_light(o) || ignore.count(o.token)) continue;
+      if (!o.bbox.overlaps(g.bbs[t]) || !geos::intersects(g.polys[t].get(), o.geom.get())) continue;
+      const UniqueObject& u = obs.unique.at(o.token);
+      double speed = std::hypot(st[t].vx, st[t].vy);
+      std::string kind;
+      if (speed <= P.stopped_ego_collision_speed_mps) {
+        kind = "stopped_ego";
+      } else if (!u.is_agent || u.speed <= P.stopped_ego_collision_speed_mps) {
+        kind = "stopped_track";
+      } else if (is_behind(st[t], o.centroid, P)) {
+        kind = "active_rear";
+      } else {
+        geos::Geom bumper = geos::linestring({g.coords[t].c[0], g.coords[t].c[3]});
+        kind = geos::intersects(bumper.get(), o.geom.get()) ? "active_front" : "active_lateral";
+      }
+      bool at_fault = kind == "stopped_track" || kind == "active_front" ||
+                      (kind == "active_lateral" && (g.areas[t].multiple_lanes || g.areas[t].non_drivable));
+      if (at_fault) {
+        double v = u.is_agent ? 0.0 : 0.5;
+        row.collided[t] = 1;
+        if (v < row.nc || row.collision_step < 0) {
+          if (row.collision_step < 0) row.collision_step = t;
+          if (v < row.nc || row.collision_token.empty()) {
+            row.collision_token = o.token;
+            row.collision_kind = kind;
           }
-          row.nc = std::min(row.nc, v);
-        } else {
-          ignore.insert(o.token);
         }
+        row.nc = std::min(row.nc, v);
+      } else {
+        ignore.insert(o.token);
       }
     }
   }
-  // DAC
-  for (int t = 0; t < T; ++t)
-    if (areas[t].non_drivable) {
+}
+
+// DAC (§1.7): every corner on the drivable area at every step.
+void drivable_area_compliance(const ProposalGeometry& g, MetricRow& row) {
+  for (int t = 0; t < g.T; ++t) {
+    row.off_road[t] = g.areas[t].non_drivable;
+    if (g.areas[t].non_drivable && row.dac_step < 0) {
       row.dac = 0.0;
       row.dac_step = t;
-      row.dac_corner = areas[t].off_corner;
+      row.dac_corner = g.areas[t].off_corner;
+    }
+  }
+}
+
+// DDC (§1.8, §2.2): the largest distance driven against traffic within any 1 s window
+// (v2: not counted while the centre is inside an intersection).
+void driving_direction_compliance(const ProposalGeometry& g, const ScoringContext& ctx, const ScorerParams& P, MetricRow& row) {
+  const bool v2 = ctx.version == ScorerVersion::V2_2;
+  const int T = g.T;
+  std::vector<double> d(T, 0.0);
+  auto excused = [&](int t) { return !g.areas[t].oncoming || (v2 && g.areas[t].center_in_intersection); };
+  for (int t = 1; t < T; ++t) {
+    double dx = g.coords[t].c[4].x - g.coords[t - 1].c[4].x, dy = g.coords[t].c[4].y - g.coords[t - 1].c[4].y;
+    d[t] = std::sqrt(dx * dx + dy * dy);
+    if (excused(t)) d[t] = 0.0;
+  }
+  if (excused(0)) d[0] = 0.0;
+  const int horizon = static_cast<int>(std::lround(P.driving_direction_horizon_s / kDt));
+  double m = 0.0;
+  for (int t = 0; t < T; ++t) {
+    int a = std::max(0, t - horizon);
+    double s = np_sum(d.data() + a, t + 1 - a);
+    if (s > m) {
+      m = s;
+      row.ddc_step = t;
+    }
+  }
+  row.ddc_max_m = m;
+  row.ddc = m < P.driving_direction_compliance_m ? 1.0 : (m < P.driving_direction_violation_m ? 0.5 : 0.0);
+  if (row.ddc == 1.0) row.ddc_step = -1;
+}
+
+// EP, raw (§1.9): progress of the centre along the PDM-Closed centreline (normalised per batch).
+void raw_progress(const ProposalGeometry& g, const ScoringContext& ctx, MetricRow& row) {
+  double p0 = ctx.centerline->project(g.coords[0].c[4].x, g.coords[0].c[4].y);
+  double p1 = ctx.centerline->project(g.coords[g.T - 1].c[4].x, g.coords[g.T - 1].c[4].y);
+  row.progress_raw = std::max(0.0, p1 - p0);
+}
+
+// TTC (§1.10): the ego box projected ahead at constant velocity must not hit an object ahead
+// (or beside, on several lanes / off road / in an intersection) within the horizon.
+void time_to_collision(const States& st, const ProposalGeometry& g, const ScoringContext& ctx, const ScorerParams& P,
+                       MetricRow& row) {
+  const auto& obs = *ctx.observation;
+  std::unordered_set<std::string> ignore(obs.collided_track_ids.begin(), obs.collided_track_ids.end());
+  std::vector<int> offs;  // 0, 3, 6, 9 steps
+  for (int i = 0; i * P.ttc_projection_step_s < P.ttc_horizon_s - 1e-9; ++i)
+    offs.push_back(static_cast<int>(std::lround(i * P.ttc_projection_step_s / kDt)));
+  int last = std::min(ttc_last_step(ctx.version), g.T - 1);
+  for (int t = 0; t <= last && row.ttc > 0.0; ++t) {
+    double speed = std::hypot(st[t].vx, st[t].vy);
+    double dxs = std::cos(st[t].heading) * speed, dys = std::sin(st[t].heading) * speed;
+    int rear_in_int = -1;
+    for (int k : offs) {
+      if (row.ttc == 0.0) break;
+      int step = t + k;
+      if (step >= obs.num_steps()) break;
+      double dtk = static_cast<double>(k) * 0.1;
+      geom::Vec2 c[4];
+      for (int i = 0; i < 4; ++i) c[i] = {g.coords[t].c[i].x + dxs * dtk, g.coords[t].c[i].y + dys * dtk};
+      geos::BBox bb = geos::bbox_of({c[0], c[1], c[2], c[3]});
+      geos::Geom poly;
+      for (const auto& o : obs.at(step)) {
+        if (is_red_light(o) || ignore.count(o.token)) continue;
+        if (speed < P.ttc_stopped_speed_mps) continue;
+        if (!o.bbox.overlaps(bb)) continue;
+        if (!poly) poly = ring_polygon(c);
+        if (!geos::intersects(poly.get(), o.geom.get())) continue;
+        if (rear_in_int < 0) rear_in_int = ctx.drivable->in_layer(st[t].x, st[t].y, MapLayer::Intersection) ? 1 : 0;
+        bool special = g.areas[t].multiple_lanes || g.areas[t].non_drivable || rear_in_int == 1;
+        if (is_ahead(st[t], o.centroid, P) || (special && !is_behind(st[t], o.centroid, P))) {
+          row.ttc = 0.0;
+          row.ttc_step = t;
+          row.ttc_token = o.token;
+          break;
+        }
+        ignore.insert(o.token);
+      }
+    }
+  }
+}
+
+// C (v1.1, §1.11): the six comfort checks on the 41 simulated states.
+void comfort_v1_metric(const States& st, MetricRow& row) {
+  std::vector<double> t(st.size());
+  for (size_t i = 0; i < t.size(); ++i) t[i] = static_cast<double>(i) * 0.1;
+  row.comfort_checks = comfort_v1(st, t);
+  row.c = 1.0;
+  for (bool b : row.comfort_checks)
+    if (!b) row.c = 0.0;
+}
+
+// LK (v2.2, §2.3): consecutive steps off the centreline, intersections skipped (not reset).
+void lane_keeping(const ProposalGeometry& g, const ScoringContext& ctx, const ScorerParams& P, MetricRow& row) {
+  const int limit = static_cast<int>(std::ceil(P.lane_keeping_horizon_s / kDt));
+  int count = 0;
+  for (int t = 0; t < g.T; ++t) {
+    if (g.areas[t].center_in_intersection) continue;
+    double dev = ctx.centerline->distance(g.coords[t].c[4].x, g.coords[t].c[4].y);
+    count = dev > P.lane_keeping_deviation_m ? count + 1 : 0;
+    if (count >= limit) {
+      row.lk = 0.0;
+      row.lk_step = t;
       break;
     }
-  // DDC
-  {
-    std::vector<double> d(T, 0.0);
-    for (int t = 1; t < T; ++t) {
-      double dx = coords[t].c[4].x - coords[t - 1].c[4].x, dy = coords[t].c[4].y - coords[t - 1].c[4].y;
-      d[t] = std::sqrt(dx * dx + dy * dy);
-      if (!areas[t].oncoming || (v2 && areas[t].center_in_intersection)) d[t] = 0.0;
-    }
-    if (!areas[0].oncoming || (v2 && areas[0].center_in_intersection)) d[0] = 0.0;
-    const int horizon = 10;
-    double m = 0.0;
-    for (int t = 0; t < T; ++t) {
-      int a = std::max(0, t - horizon);
-      double s = np_sum(d.data() + a, t + 1 - a);
-      if (s > m) {
-        m = s;
-        row.ddc_step = t;
-      }
-    }
-    row.ddc_max_m = m;
-    row.ddc = m < 2.0 ? 1.0 : (m < 6.0 ? 0.5 : 0.0);
-    if (row.ddc == 1.0) row.ddc_step = -1;
   }
-  // EP (raw)
-  {
-    double p0 = ctx.centerline->project(coords[0].c[4].x, coords[0].c[4].y);
-    double p1 = ctx.centerline->project(coords[T - 1].c[4].x, coords[T - 1].c[4].y);
-    row.progress_raw = std::max(0.0, p1 - p0);
-  }
-  // TTC
-  {
-    std::unordered_set<std::string> ignore(obs.collided_track_ids.begin(), obs.collided_track_ids.end());
-    const int offs[4] = {0, 3, 6, 9};
-    int last = std::min(ttc_last_step(ctx.version), T - 1);
-    for (int t = 0; t <= last && row.ttc > 0.0; ++t) {
-      double speed = std::hypot(st[t].vx, st[t].vy);
-      double dxs = std::cos(st[t].heading) * speed, dys = std::sin(st[t].heading) * speed;
-      int rear_in_int = -1;
-      for (int k : offs) {
-        if (row.ttc == 0.0) break;
-        int step = t + k;
-        if (step >= obs.num_steps()) break;
-        double dtk = static_cast<double>(k) * 0.1;
-        geom::Vec2 c[4];
-        for (int i = 0; i < 4; ++i) c[i] = {coords[t].c[i].x + dxs * dtk, coords[t].c[i].y + dys * dtk};
-        geos::BBox bb = geos::bbox_of({c[0], c[1], c[2], c[3]});
-        geos::Geom poly;
-        for (const auto& o : obs.at(step)) {
-          if (o.red_light || o.token.find("red_light") != std::string::npos || ignore.count(o.token)) continue;
-          if (speed < kStoppedTtc) continue;
-          if (!o.bbox.overlaps(bb)) continue;
-          if (!poly) poly = ring_polygon(c);
-          if (!geos::intersects(poly.get(), o.geom.get())) continue;
-          if (rear_in_int < 0) rear_in_int = map.in_layer(st[t].x, st[t].y, MapLayer::Intersection) ? 1 : 0;
-          bool special = areas[t].multiple_lanes || areas[t].non_drivable || rear_in_int == 1;
-          if (is_ahead(st[t], o.centroid) || (special && !is_behind(st[t], o.centroid))) {
-            row.ttc = 0.0;
-            row.ttc_step = t;
-            row.ttc_token = o.token;
-            break;
-          }
-          ignore.insert(o.token);
+}
+
+// TLC (v2.2, §2.2): the footprint must not touch a red connector of its step; the first hit
+// decides, every hit is kept for reports and the golden comparison.
+void traffic_light_compliance(const ProposalGeometry& g, const ScoringContext& ctx, MetricRow& row) {
+  const auto& obs = *ctx.observation;
+  for (int t = 0; t < g.T; ++t)
+    for (const auto& o : obs.at(t)) {
+      if (!o.red_light) continue;
+      if (o.bbox.overlaps(g.bbs[t]) && geos::intersects(g.polys[t].get(), o.geom.get())) {
+        if (row.tlc_step < 0) {
+          row.tlc = 0.0;
+          row.tlc_step = t;
+          row.tlc_token = o.token;
         }
-      }
-    }
-  }
-  // Comfort (v1) / LK, TLC, HC (v2)
-  if (!v2) {
-    std::vector<double> t(T);
-    for (int i = 0; i < T; ++i) t[i] = static_cast<double>(i) * 0.1;
-    row.comfort_checks = comfort_v1(st, t);
-    row.c = 1.0;
-    for (bool b : row.comfort_checks)
-      if (!b) row.c = 0.0;
-    row.lk = row.hc = row.tlc = std::numeric_limits<double>::quiet_NaN();
-  } else {
-    row.c = std::numeric_limits<double>::quiet_NaN();
-    int count = 0;
-    for (int t = 0; t < T; ++t) {
-      if (areas[t].center_in_intersection) continue;
-      double dev = ctx.centerline->distance(coords[t].c[4].x, coords[t].c[4].y);
-      count = dev > 0.5 ? count + 1 : 0;
-      if (count >= 20) {
-        row.lk = 0.0;
-        row.lk_step = t;
+        row.tlc_hit_steps.push_back(t);
         break;
       }
     }
-    // TLC needs only the first hit; all hits are kept for reports and the golden comparison.
-    for (int t = 0; t < T; ++t)
-      for (const auto& o : obs.at(t)) {
-        if (!o.red_light) continue;
-        if (o.bbox.overlaps(bbs[t]) && geos::intersects(polys[t].get(), o.geom.get())) {
-          if (row.tlc_step < 0) {
-            row.tlc = 0.0;
-            row.tlc_step = t;
-            row.tlc_token = o.token;
-          }
-          row.tlc_hit_steps.push_back(t);
-          break;
-        }
-      }
-    if (ctx.past && !ctx.past->empty()) {
-      States all(*ctx.past);
-      all.insert(all.end(), st.begin(), st.end());
-      std::vector<double> t(all.size());
-      for (size_t i = 0; i < t.size(); ++i) t[i] = static_cast<double>(i) * 0.1;
-      row.comfort_checks = comfort_v2(all, t);
-      row.hc = 1.0;
-      for (bool b : row.comfort_checks)
-        if (!b) row.hc = 0.0;
-    }
+}
+
+// HC (v2.2, §2.3): the comfort checks on the logged past prepended to the simulation (1 without a past).
+void history_comfort(const States& st, const ScoringContext& ctx, MetricRow& row) {
+  if (!ctx.past || ctx.past->empty()) return;
+  States all(*ctx.past);
+  all.insert(all.end(), st.begin(), st.end());
+  std::vector<double> t(all.size());
+  for (size_t i = 0; i < t.size(); ++i) t[i] = static_cast<double>(i) * 0.1;
+  row.comfort_checks = comfort_v2(all, t);
+  row.hc = 1.0;
+  for (bool b : row.comfort_checks)
+    if (!b) row.hc = 0.0;
+}
+}  // namespace
+
+MetricRow score_proposal(const States& st, const ScoringContext& ctx) {
+  const ScorerParams& P = navsim_scorer_params();
+  const bool v2 = ctx.version == ScorerVersion::V2_2;
+  MetricRow row;
+  const ProposalGeometry g = proposal_geometry(st, ctx);
+  row.off_road.assign(g.T, 0);
+  row.collided.assign(g.T, 0);
+  no_at_fault_collisions(st, g, ctx, P, row);
+  drivable_area_compliance(g, row);
+  driving_direction_compliance(g, ctx, P, row);
+  raw_progress(g, ctx, row);
+  time_to_collision(st, g, ctx, P, row);
+  if (!v2) {
+    comfort_v1_metric(st, row);
+    row.lk = row.hc = row.tlc = std::numeric_limits<double>::quiet_NaN();
+  } else {
+    row.c = std::numeric_limits<double>::quiet_NaN();
+    lane_keeping(g, ctx, P, row);
+    traffic_light_compliance(g, ctx, row);
+    history_comfort(st, ctx, row);
   }
   return row;
 }
 
+namespace {
+// v2.2's weighted average without EC (PDM-Closed's selection score and the one-stage rows).
+double weighted_v2_without_ec(const MetricRow& x, const ScorerParams& P) {
+  return (((P.w_progress * x.ep + P.w_ttc * x.ttc) + P.w_lane_keeping * x.lk) + P.w_history_comfort * x.hc);
+}
+double weight_sum_v2_without_ec(const ScorerParams& P) {
+  return P.w_progress + P.w_ttc + P.w_lane_keeping + P.w_history_comfort;
+}
+}  // namespace
+
+const ScorerParams& navsim_scorer_params() {
+  static const ScorerParams p;
+  return p;
+}
+
 void aggregate_batch(std::vector<MetricRow>& rows, ScorerVersion version) {
+  const ScorerParams& P = navsim_scorer_params();
   if (version == ScorerVersion::V1_1) {
     double maxr = 0.0;
     std::vector<double> r(rows.size());
@@ -269,13 +343,14 @@ void aggregate_batch(std::vector<MetricRow>& rows, ScorerVersion version) {
       r[i] = rows[i].progress_raw * rows[i].multiplicative;
       if (i == 0 || r[i] > maxr) maxr = r[i];
     }
+    const double wsum = P.w_progress + P.w_ttc + P.w_comfort_v1 + P.w_ddc_v1;
     for (size_t i = 0; i < rows.size(); ++i) {
       auto& x = rows[i];
-      if (maxr > 5.0)
-        x.ep = r[i] / maxr;
+      if (maxr > P.progress_distance_threshold_m)
+        x.ep = r[i] / maxr;  // v1.1: the masked progress
       else
         x.ep = x.multiplicative == 0.0 ? 0.0 : 1.0;
-      double weighted = (((5.0 * x.ep + 5.0 * x.ttc) + 2.0 * x.c) + 0.0 * x.ddc) / 12.0;
+      double weighted = (((P.w_progress * x.ep + P.w_ttc * x.ttc) + P.w_comfort_v1 * x.c) + P.w_ddc_v1 * x.ddc) / wsum;
       x.pdm_score = x.multiplicative * weighted;
       x.score = x.pdm_score;
     }
@@ -290,20 +365,23 @@ void aggregate_batch(std::vector<MetricRow>& rows, ScorerVersion version) {
     }
     for (size_t i = 0; i < rows.size(); ++i) {
       auto& x = rows[i];
-      x.ep = maxr > 5.0 ? std::clamp(x.progress_raw / maxr, 0.0, 1.0) : 1.0;
-      x.pdm_score = x.multiplicative * ((((5.0 * x.ep + 5.0 * x.ttc) + 2.0 * x.lk) + 2.0 * x.hc) / 14.0);
+      // v2.2: the unmasked progress over the best masked one; no zeroing below the threshold.
+      x.ep = maxr > P.progress_distance_threshold_m ? std::clamp(x.progress_raw / maxr, 0.0, 1.0) : 1.0;
+      x.pdm_score = x.multiplicative * (weighted_v2_without_ec(x, P) / weight_sum_v2_without_ec(P));
       x.score = epdms_final(x);
     }
   }
 }
 
 double epdms_final(const MetricRow& x) {
-  double w = (((5.0 * x.ep + 5.0 * x.ttc) + 2.0 * x.lk) + 2.0 * x.hc);
-  if (std::isnan(x.ec)) return x.multiplicative * (w / 14.0);
-  return x.multiplicative * ((w + 2.0 * x.ec) / 16.0);
+  const ScorerParams& P = navsim_scorer_params();
+  double w = weighted_v2_without_ec(x, P);
+  if (std::isnan(x.ec)) return x.multiplicative * (w / weight_sum_v2_without_ec(P));
+  return x.multiplicative * ((w + P.w_extended_comfort * x.ec) / (weight_sum_v2_without_ec(P) + P.w_extended_comfort));
 }
 
 void apply_human_filter(MetricRow& a, const MetricRow& h) {
+  // filter_m = 1 if m(human) == 0 else m(agent), for every sub-score but EC (§2.5).
   auto f = [](double& av, double hv) {
     if (hv == 0.0) av = 1.0;
   };
@@ -315,8 +393,9 @@ void apply_human_filter(MetricRow& a, const MetricRow& h) {
   f(a.ttc, h.ttc);
   f(a.lk, h.lk);
   f(a.hc, h.hc);
+  const ScorerParams& P = navsim_scorer_params();
   a.multiplicative = a.nc * a.dac * a.ddc * a.tlc;
-  a.pdm_score = a.multiplicative * ((((5.0 * a.ep + 5.0 * a.ttc) + 2.0 * a.lk) + 2.0 * a.hc) / 14.0);
+  a.pdm_score = a.multiplicative * (weighted_v2_without_ec(a, P) / weight_sum_v2_without_ec(P));
   a.score = epdms_final(a);
 }
 

@@ -9,6 +9,19 @@
 
 namespace prix::eval {
 
+// PDM-Closed's constants (NAVSIM's pdm_closed_planner config and PDM's IDM policy).
+struct PdmClosedParams {
+  std::vector<double> lateral_offsets_m{0.0, -1.0, 1.0};          // centreline, right, left
+  std::vector<double> target_fractions{0.2, 0.4, 0.6, 0.8, 1.0};  // of the starting lane's speed limit
+  double default_speed_limit_mps = 15.0;  // a starting lane without a limit
+  int proposal_steps = 40;                // 4 s of 0.1 s: what the proposals are scored on
+  int trajectory_steps = 50;              // 5 s: the chosen proposal's trajectory
+  size_t search_depth_roadblocks = 30;    // Dijkstra goal: this many route blocks ahead
+  // IDM policy of the proposals.
+  double idm_min_gap_m = 1.0, idm_headway_s = 1.5, idm_accel_max = 1.5, idm_decel_max = 3.0, idm_exponent = 10.0;
+};
+const PdmClosedParams& pdm_closed_params();
+
 struct PdmClosedResult {
   std::vector<std::string> corrected_route_roadblock_ids;
   std::vector<std::string> route_lane_ids;   // interior lanes of the corrected route, in order
