@@ -4,6 +4,7 @@
 
 #include "prix/core/error.h"
 #include "prix/scene/dataset_folder.h"
+#include "prix/scene/nuscenes.h"
 
 namespace prix::data {
 
@@ -35,6 +36,7 @@ scene::SceneSourcePtr open_scene_source(const std::string& spec) {
     if (rest.empty()) throw Error("--data " + spec + ": world: needs a folder (world:DIR)");
     return std::make_shared<scene::FolderSource>(rest);
   }
+  if (kind == "nuscenes") return scene::open_nuscenes(rest);
   throw Error("--data " + spec + ": the " + kind +
               ": source is not implemented yet; convert the data into a prix dataset folder and use world:DIR");
 }

@@ -39,6 +39,30 @@ const RoadblockConnector* Map::find_roadblock_connector(const std::string& id) c
   return find_by_id(roadblock_connectors, id);
 }
 
+std::array<double, 3> Rigid3::apply(double x, double y, double z) const {
+  const double* R = rotation;
+  return {R[0] * x + R[1] * y + R[2] * z + translation[0], R[3] * x + R[4] * y + R[5] * z + translation[1],
+          R[6] * x + R[7] * y + R[8] * z + translation[2]};
+}
+Rigid3 Rigid3::inverse() const {
+  Rigid3 o;
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) o.rotation[i * 3 + j] = rotation[j * 3 + i];
+  for (int i = 0; i < 3; ++i)
+    o.translation[i] = -(o.rotation[i * 3] * translation[0] + o.rotation[i * 3 + 1] * translation[1] +
+                         o.rotation[i * 3 + 2] * translation[2]);
+  return o;
+}
+Rigid3 Rigid3::then(const Rigid3& outer) const {
+  Rigid3 o;
+  const double *A = outer.rotation, *B = rotation;
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) o.rotation[i * 3 + j] = A[i * 3] * B[j] + A[i * 3 + 1] * B[3 + j] + A[i * 3 + 2] * B[6 + j];
+  auto t = outer.apply(translation[0], translation[1], translation[2]);
+  for (int i = 0; i < 3; ++i) o.translation[i] = t[i];
+  return o;
+}
+
 std::vector<geom::Pose2> Scene::future_trajectory(int num_poses) const {
   std::vector<geom::Pose2> out;
   const auto& o = current().rear_axle;

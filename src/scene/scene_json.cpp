@@ -43,6 +43,19 @@ json areas(const std::vector<MapArea>& v) {
   return a;
 }
 json strs(const std::vector<std::string>& v) { return json(v); }
+json rigid(const Rigid3& r) {
+  return {{"rotation", std::vector<double>(r.rotation, r.rotation + 9)},
+          {"translation", std::vector<double>(r.translation, r.translation + 3)}};
+}
+Rigid3 rigid_from(const json& j) {
+  Rigid3 r;
+  auto ro = j.at("rotation").get<std::vector<double>>();
+  auto tr = j.at("translation").get<std::vector<double>>();
+  if (ro.size() != 9 || tr.size() != 3) throw Error("rotation must hold 9 and translation 3 numbers");
+  std::copy(ro.begin(), ro.end(), r.rotation);
+  std::copy(tr.begin(), tr.end(), r.translation);
+  return r;
+}
 }  // namespace
 
 std::string scene_to_json(const Scene& s, int indent) {
@@ -63,8 +76,14 @@ std::string scene_to_json(const Scene& s, int indent) {
   for (auto& f : s.agent_frames) {
     json ag = json::array();
     for (auto& a : f.agents)
-      ag.push_back({{"token", a.token}, {"type", agent_type_name(a.type)}, {"box", pose(a.box.center)},
-                    {"size", {a.box.length, a.box.width, a.height}}, {"v", {a.vx, a.vy}}});
+    {
+      json o = {{"token", a.token}, {"type", agent_type_name(a.type)}, {"box", pose(a.box.center)},
+                {"size", {a.box.length, a.box.width, a.height}}, {"v", {a.vx, a.vy}}};
+      if (!a.category.empty())  // nuScenes annotation fields
+        o["nusc"] = {{"category", a.category}, {"z", a.z}, {"num_lidar_pts", a.num_lidar_pts},
+                     {"num_radar_pts", a.num_radar_pts}, {"visibility", a.visibility}};
+      ag.push_back(std::move(o));
+    }
     frames.push_back({{"t_s", f.t_s}, {"agents", ag}});
   }
   j["agent_frames"] = frames;
@@ -127,6 +146,17 @@ std::string scene_to_json(const Scene& s, int indent) {
   for (auto& p : s.trajectory) tr.push_back(pose(p));
   j["trajectory"] = tr;
   j["trajectory_interval_s"] = s.trajectory_interval_s;
+  if (s.has_lidar || !s.future_mask.empty() || s.has_can) {  // nuScenes fields (docs/dataset-format.md)
+    json n;
+    n["has_lidar"] = s.has_lidar;
+    n["lidar_to_ego"] = rigid(s.lidar_to_ego);
+    n["lidar_to_global"] = rigid(s.lidar_to_global);
+    n["lidar_future"] = pts(s.lidar_future);
+    n["future_mask"] = s.future_mask;
+    n["has_can"] = s.has_can;
+    n["can_status"] = s.can_status;
+    j["nuscenes"] = n;
+  }
   return j.dump(indent);
 }
 
@@ -173,6 +203,14 @@ Scene scene_from_json(const std::string& text, const std::string& source) {
         ag.box.width = a.at("size").at(1).get<double>();
         ag.height = a.at("size").at(2).get<double>();
         ag.vx = a.at("v").at(0).get<double>(), ag.vy = a.at("v").at(1).get<double>();
+        if (a.contains("nusc")) {
+          const json& n = a.at("nusc");
+          ag.category = n.at("category").get<std::string>();
+          ag.z = n.at("z").get<double>();
+          ag.num_lidar_pts = n.at("num_lidar_pts").get<int>();
+          ag.num_radar_pts = n.at("num_radar_pts").get<int>();
+          ag.visibility = n.at("visibility").get<int>();
+        }
         af.agents.push_back(ag);
       }
       s.agent_frames.push_back(std::move(af));
@@ -264,6 +302,21 @@ Scene scene_from_json(const std::string& text, const std::string& source) {
     field = "trajectory";
     for (auto& p : j.at(field)) s.trajectory.push_back(pose_from(p));
     s.trajectory_interval_s = j.value("trajectory_interval_s", 0.5);
+    if (j.contains("nuscenes")) {
+      const json& n = j.at("nuscenes");
+      field = "nuscenes.has_lidar"; s.has_lidar = n.at("has_lidar").get<bool>();
+      field = "nuscenes.lidar_to_ego"; s.lidar_to_ego = rigid_from(n.at("lidar_to_ego"));
+      field = "nuscenes.lidar_to_global"; s.lidar_to_global = rigid_from(n.at("lidar_to_global"));
+      field = "nuscenes.lidar_future"; s.lidar_future = pts_from(n.at("lidar_future"));
+      field = "nuscenes.future_mask"; s.future_mask = n.at("future_mask").get<std::vector<uint8_t>>();
+      if (s.future_mask.size() + s.current_index + 1 != s.ego.size())
+        throw Error("must hold one entry per future ego frame (" + std::to_string(s.ego.size() - s.current_index - 1) + ")");
+      field = "nuscenes.has_can"; s.has_can = n.at("has_can").get<bool>();
+      field = "nuscenes.can_status";
+      auto cs = n.at("can_status").get<std::vector<double>>();
+      if (cs.size() != 10) throw Error("must hold 10 numbers");
+      std::copy(cs.begin(), cs.end(), s.can_status.begin());
+    }
   } catch (const prix::Error& e) {
     throw FileError(source, field + ": " + e.what());
   } catch (const std::exception& e) {

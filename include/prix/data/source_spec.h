@@ -3,7 +3,8 @@
 //   world:DIR     a prix dataset folder (docs/dataset-format.md): the synthetic world, or data
 //                 converted into that format. A bare DIR means the same.
 //   navsim:...    NAVSIM / OpenScene logs + nuPlan maps (not implemented yet: an error says so)
-//   nuscenes:...  nuScenes (not implemented yet: an error says so)
+//   nuscenes:ROOT[,version=v1.0-trainval|v1.0-mini]   nuScenes tables + keyframe images
+//                 (scene/nuscenes.h); version defaults to v1.0-trainval
 #pragma once
 #include <string>
 #include <vector>

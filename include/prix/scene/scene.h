@@ -5,6 +5,7 @@
 // the REAR-AXLE pose; ego velocity/acceleration are in the EGO frame (x forward, y left); agent
 // velocities are GLOBAL. Times are seconds relative to the current frame unless named *_us.
 #pragma once
+#include <array>
 #include <cstdint>
 #include <map>
 #include <memory>
@@ -41,6 +42,16 @@ inline bool is_static_type(AgentType t) {
          t == AgentType::GenericObject;
 }
 
+// Rigid 3-D transform p -> R p + t (row-major R, metres). nuScenes keeps its calibration and
+// poses in 3-D so that metric-frame quantities compose exactly as the devkit does (spec §1.1).
+struct Rigid3 {
+  double rotation[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};
+  double translation[3] = {0, 0, 0};
+  std::array<double, 3> apply(double x, double y, double z) const;  // R p + t
+  Rigid3 inverse() const;
+  Rigid3 then(const Rigid3& outer) const;  // outer * this
+};
+
 struct EgoState {
   geom::Pose2 rear_axle;     // global
   double vx = 0, vy = 0;     // ego frame, m/s
@@ -54,6 +65,11 @@ struct Agent {
   geom::OrientedBox box;     // centre pose global
   double height = 1.5;
   double vx = 0, vy = 0;     // global, m/s (ignored for static types)
+  // nuScenes annotation fields (defaults elsewhere): raw category ("vehicle.car"), box-centre
+  // height (global z, m), lidar / radar point counts, visibility level 1..4 (0 = unknown).
+  std::string category;
+  double z = 0;
+  int num_lidar_pts = -1, num_radar_pts = -1, visibility = 0;
 };
 
 struct AgentFrame {
@@ -177,6 +193,23 @@ struct Scene {
   // earlier. Sources holding whole logs pair scenes by log_name and start time; a source whose
   // earlier frame is not a scene of its own (golden cases) carries it here, with its trajectory.
   std::shared_ptr<const Scene> previous_frame;
+
+  // ---- nuScenes (spec nuscenes.md §1, §3.2); left empty / false by other sources ----
+  // The open-loop metrics work in the current LIDAR_TOP frame (x right, y forward, z up), not at
+  // the rear axle: lidar_to_ego is its calibrated_sensor, lidar_to_global = ego_pose * that.
+  bool has_lidar = false;
+  Rigid3 lidar_to_ego, lidar_to_global;
+  // Future LIDAR_TOP origins (each future keyframe's own ego_pose * calibrated_sensor) in the
+  // current lidar frame, one per 0.5 s step (6 = 3 s), padded with the last valid position.
+  std::vector<geom::Vec2> lidar_future;
+  // future_mask[k] = 1 when ego[current_index + 1 + k] is a real keyframe of the scene, 0 when it
+  // pads a scene that ended early (the pad repeats the last real state). Empty = all real.
+  std::vector<uint8_t> future_mask;
+  // SparseDrive's 10-d ego status from the CAN bus expansion, nearest message by utime:
+  // pose.accel (3, m/s^2), pose.rotation_rate (3, rad/s), pose.vel (3, m/s), all ego frame, then
+  // steeranglefeedback (rad, + = left). Zeros and has_can = false where the scene has no CAN data.
+  std::array<double, 10> can_status{};
+  bool has_can = false;
 
   const EgoState& current() const { return ego.at(current_index); }
   // Future ego poses relative to the current rear-axle pose (NAVSIM get_future_trajectory).
