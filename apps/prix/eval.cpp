@@ -5,9 +5,13 @@
 #include <map>
 #include <memory>
 
+#include <nlohmann/json.hpp>
+
+#include "prix/core/atomic_file.h"
 #include "prix/core/error.h"
 #include "prix/data/source_spec.h"
 #include "prix/eval/cases.h"
+#include "prix/eval/nuscenes_scene.h"
 #include "prix/eval/runner.h"
 #include "prix/report/report.h"
 #include "common.h"
@@ -88,10 +92,73 @@ void write_report(const Opts& o, const std::vector<SceneResult>& res, const Agen
   std::printf("report: %s/report.html (%.1f MB, %zu picture scenes)\n", o.out.c_str(), st.html_bytes / 1e6, st.picture_scenes);
 }
 
+// --metric nuscenes on a scene source (nuscenes:ROOT or a folder converted from it): the open-loop
+// L2 / collision metrics in both conventions, labelled (spec nuscenes.md, docs/datasets.md).
+int eval_nuscenes_data(const Opts& o) {
+  const auto source = data::open_scene_source(o.data);
+  const auto ids = source->tokens(o.split);
+  if (ids.empty()) throw Error(source->name() + ": split '" + o.split + "' holds no keyframes of the scenes present");
+  const std::string& agent = o.agent;
+  if (agent.empty() || agent == "pdm-closed" || agent == "case")
+    throw Error("--metric nuscenes with --data needs --agent expert, constant-velocity, checkpoint:WEIGHTS or a trajectories file");
+  std::shared_ptr<std::map<std::string, std::vector<geom::Pose2>>> trajs;
+  if (agent.rfind("checkpoint:", 0) == 0) {
+    trajs = std::make_shared<std::map<std::string, std::vector<geom::Pose2>>>(
+        app::checkpoint_trajectories(agent.substr(11), source, o.split, o.threads, !o.no_progress, o.oracle_mode));
+  } else if (agent != "expert" && agent != "constant-velocity") {
+    if (!fs::exists(agent))
+      throw Error("unknown agent '" + agent + "': use expert, constant-velocity, checkpoint:WEIGHTS or an existing trajectories file");
+    trajs = std::make_shared<std::map<std::string, std::vector<geom::Pose2>>>(read_trajectories_file(agent));
+  }
+  std::vector<NuscCase> cases;
+  for (auto& id : ids) {
+    const scene::Scene s = source->load(id, false);
+    std::vector<geom::Vec2> pred;
+    if (agent == "expert") {
+      pred = s.lidar_future;
+    } else if (agent == "constant-velocity") {
+      pred = plan_in_lidar_frame(s, constant_velocity_trajectory(s));
+    } else {
+      auto it = trajs->find(id);
+      if (it == trajs->end()) throw Error(agent + ": no trajectory for scene " + id);
+      pred = plan_in_lidar_frame(s, it->second);
+    }
+    cases.push_back(nusc_case_from_scene(s, pred));
+  }
+  write_nuscenes_report(o.out, cases);
+  {  // what was scored, beside the numbers
+    const std::string path = o.out + "/summary.json";
+    auto j = nlohmann::json::parse(read_file(path));
+    j["data"] = source->name();
+    j["split"] = o.split;
+    j["agent"] = agent;
+    j["keyframes"] = cases.size();
+    write_file_atomic(path, j.dump(1) + "\n");
+  }
+  std::vector<NuscSample> sd;
+  std::vector<NuscGridSample> vad, stp3;
+  for (auto& c : cases) sd.push_back(sparsedrive_sample(c)), vad.push_back(vad_sample(c)), stp3.push_back(stp3_sample(c));
+  const NuscSummary a = summarize(sd);
+  std::printf("nuscenes: %zu keyframes of %s split %s, agent %s -> %s\n", cases.size(), source->name().c_str(), o.split.c_str(),
+              agent.c_str(), o.out.c_str());
+  std::printf("  %-44s %5s  L2 1s %.4f 2s %.4f 3s %.4f avg %.4f | Col%% 1s %.3f 2s %.3f 3s %.3f avg %.3f\n",
+              "SparseDrive (box-based, planning_eval.py)", std::to_string(a.evaluated_samples).c_str(), a.l2_1s, a.l2_2s,
+              a.l2_3s, a.l2_avg, a.col_1s, a.col_2s, a.col_3s, a.col_avg);
+  for (auto& [label, v] : {std::pair<const char*, const std::vector<NuscGridSample>*>{"VAD (grid-based, metric_stp3.py)", &vad},
+                           {"ST-P3 (grid-based, stp3/metrics.py)", &stp3}}) {
+    const NuscGridSummary g = summarize_grid(*v);
+    std::printf("  %-44s %5s  L2 1s %.4f 2s %.4f 3s %.4f avg %.4f | Col%% 1s %.3f 2s %.3f 3s %.3f avg %.3f\n", label,
+                std::to_string(g.evaluated_samples).c_str(), g.l2_1s, g.l2_2s, g.l2_3s, g.l2_avg, g.col_1s, g.col_2s, g.col_3s,
+                g.col_avg);
+  }
+  std::printf("  (evaluated = keyframes with a complete 3 s future; averaged up to t; GT collision rate in summary.json)\n");
+  return 0;
+}
+
 prix::app::Verb v("eval", "score agents with PDMS / EPDMS / nuScenes", [](CLI::App& sub) {
   auto o = std::make_shared<Opts>();
   sub.add_option("--cases", o->cases, "folder (or file) of golden cases: navsim-case/1 or nuscenes-plan-case/1");
-  sub.add_option("--data", o->data, "scene source: world:DIR or a dataset folder (navsim:, nuscenes: to come)");
+  sub.add_option("--data", o->data, "scene source: world:DIR, a dataset folder or nuscenes:ROOT[,version=v1.0-mini] (navsim: to come)");
   sub.add_option("--split", o->split, "split to score (with --data)")->capture_default_str();
   sub.add_option("--agent", o->agent, "expert | constant-velocity | pdm-closed | checkpoint:WEIGHTS | FILE (.safetensors / .json); default with --cases: the case's own trajectory");
   sub.add_option("--metric", o->metric, "pdms | epdms | nuscenes (default: pdms; nuscenes for nuScenes cases)");
@@ -179,7 +246,7 @@ prix::app::Verb v("eval", "score agents with PDMS / EPDMS / nuScenes", [](CLI::A
       }
       return 0;
     }
-    if (o->metric == "nuscenes") throw Error("--metric nuscenes with --data needs a nuScenes reader (not available yet); use --cases");
+    if (o->metric == "nuscenes") return eval_nuscenes_data(*o);
     const auto source = data::open_scene_source(o->data);
     AgentFn agent;
     if (o->agent.rfind("checkpoint:", 0) == 0) {

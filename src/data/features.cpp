@@ -32,7 +32,37 @@ cv::Mat crop(const scene::Camera& c, bool side) {
 }
 }  // namespace
 
+namespace {
+bool has_cam(const scene::Scene& s, const char* name) {
+  for (auto& c : s.cameras)
+    if (c.name == name) return true;
+  return false;
+}
+// nuScenes (our choice, docs/datasets.md): the six views, each given SparseDrive's test-time
+// transform (resize by max(h / H, w / W), keep the bottom h rows, centre w columns), side by
+// side as a clockwise panorama FRONT_LEFT | FRONT | FRONT_RIGHT | BACK_RIGHT | BACK | BACK_LEFT.
+std::vector<uint8_t> nuscenes_panorama(const scene::Scene& s, int out_w, int out_h) {
+  if (out_w % 6) throw Error("scene " + s.token + ": the nuScenes camera layout needs an image width divisible by 6 (got " + std::to_string(out_w) + ")");
+  const int w = out_w / 6, h = out_h;
+  std::vector<cv::Mat> views;
+  for (const char* name : {"CAM_FRONT_LEFT", "CAM_FRONT", "CAM_FRONT_RIGHT", "CAM_BACK_RIGHT", "CAM_BACK", "CAM_BACK_LEFT"}) {
+    const auto& c = find_cam(s, name);
+    cv::Mat m(c.height, c.width, CV_8UC3, const_cast<uint8_t*>(c.image_rgb.data()));
+    const double sc = std::max((double)h / c.height, (double)w / c.width);
+    const int rw = std::max(w, (int)std::lround(c.width * sc)), rh = std::max(h, (int)std::lround(c.height * sc));
+    cv::Mat r;
+    cv::resize(m, r, cv::Size(rw, rh), 0, 0, cv::INTER_LINEAR);
+    views.push_back(r(cv::Rect((rw - w) / 2, rh - h, w, h)));
+  }
+  cv::Mat out;
+  cv::hconcat(views, out);
+  if (!out.isContinuous()) out = out.clone();
+  return std::vector<uint8_t>(out.data, out.data + out.total() * 3);
+}
+}  // namespace
+
 std::vector<uint8_t> stitched_camera(const scene::Scene& s, int out_w, int out_h) {
+  if (!has_cam(s, "cam_f0") && has_cam(s, "CAM_FRONT")) return nuscenes_panorama(s, out_w, out_h);
   const auto& l0 = find_cam(s, "cam_l0");
   const auto& f0 = find_cam(s, "cam_f0");
   const auto& r0 = find_cam(s, "cam_r0");

@@ -91,7 +91,7 @@ TEST(NuscenesSource, SplitsHoldThePresentScenes) {
   EXPECT_EQ(s->splits(), (std::vector<std::string>{"train", "val", "mini_train", "mini_val"}));
   for (const char* sp : {"train", "val", "mini_train", "mini_val"})
     EXPECT_EQ(s->tokens(sp), expected()["splits"][sp].get<std::vector<std::string>>()) << sp;
-  EXPECT_EQ(s->tokens("train").size(), 8u);
+  EXPECT_EQ(s->tokens("train").size(), 9u);
   EXPECT_EQ(s->tokens("val").size(), 4u);
   EXPECT_THROW(s->tokens("navtest"), Error);
   EXPECT_TRUE(s->has(s->tokens("val")[0]));
@@ -208,7 +208,7 @@ TEST(NuscenesSource, EveryKeyframeMatchesTheScript) {
     check_scene(s->load(tok, false), e, false);
     ++n;
   }
-  EXPECT_EQ(n, 12);
+  EXPECT_EQ(n, 13);
 }
 
 TEST(NuscenesSource, ImagesDecodeStrictly) {
@@ -223,7 +223,7 @@ TEST(NuscenesSource, FixtureCoversTheCases) {
   // (velocity 0) and an object appearing in the future.
   auto s = fixture();
   auto a = s->load(s->tokens("train")[0], false), b = s->load(s->tokens("val")[0], false);
-  auto c = s->load(s->tokens("train")[7], false);
+  auto c = s->load(s->tokens("train")[8], false);
   EXPECT_EQ(a.command, DrivingCommand::Left);
   EXPECT_EQ(b.command, DrivingCommand::Right);
   EXPECT_EQ(c.command, DrivingCommand::Straight);

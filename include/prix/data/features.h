@@ -24,6 +24,10 @@ struct FeatureSpec {
 // r0 also lose round(416 * W / 1920) columns each side (the full-resolution rule scaled to the
 // stored size); l0 | f0 | r0 are stitched and resized with bilinear interpolation (cv::resize
 // INTER_LINEAR) to image_width x image_height. Returns HWC uint8 RGB.
+// nuScenes scenes (cameras CAM_FRONT ... and no cam_f0) use the six views instead: each resized
+// by max(H / 900, (W / 6) / 1600) and cropped to its bottom H rows and centre W / 6 columns
+// (SparseDrive's test-time rule; 704 x 256 per view for W = 4224, H = 256), stitched as the
+// clockwise panorama FRONT_LEFT | FRONT | FRONT_RIGHT | BACK_RIGHT | BACK | BACK_LEFT.
 std::vector<uint8_t> stitched_camera(const scene::Scene& s, int out_w, int out_h);
 // CHW float32 in [0, 1] (divide by 255), RGB, no normalisation.
 std::vector<float> camera_feature(const scene::Scene& s, const FeatureSpec& spec);
