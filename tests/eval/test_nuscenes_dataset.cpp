@@ -200,6 +200,32 @@ TEST(NuscenesCli, EvalExpertAndConstantVelocity) {
   fs::remove_all(out);
 }
 
+TEST(NuscenesCli, TrainAndScoreACheckpoint) {
+  // prix-tiny with the nuScenes layout (576 = 6 x 96 wide): trains on mini_train, then plans and
+  // scores it (the checkpoint agent of the nuScenes eval path).
+  const std::string out = tmp("ckpt");
+  fs::create_directories(out);
+  std::string cfg = read_file(std::string(PRIX_SOURCE_DIR) + "/configs/model/prix-tiny.yaml");
+  cfg.replace(cfg.find("name: prix-tiny"), 15, "name: prix-tiny-nusc");
+  cfg.replace(cfg.find("image_w: 512"), 12, "image_w: 576");
+  cfg.replace(cfg.find("cart_pool_w: 16"), 15, "cart_pool_w: 18");
+  write_file_atomic(out + "/model.yaml", cfg);
+  const std::string data = "nuscenes:" + kRoot + ",version=v1.0-mini";
+  auto r = test_support::run_command(std::string(PRIX_BINARY) + " train --model " + out + "/model.yaml --train " +
+                                     PRIX_SOURCE_DIR + "/configs/train/tiny.yaml --data " + data +
+                                     " --train-split mini_train --val-split mini_val --epochs 2 --threads 2 --out " + out + "/run");
+  ASSERT_EQ(r.code, 0) << r.out;
+  r = test_support::run_command(std::string(PRIX_BINARY) + " eval --data " + data +
+                                " --split mini_train --metric nuscenes --no-progress --threads 2 --agent checkpoint:" + out +
+                                "/run/checkpoints/final.safetensors --out " + out + "/eval");
+  ASSERT_EQ(r.code, 0) << r.out;
+  json j = json::parse(read_file(out + "/eval/summary.json"));
+  EXPECT_EQ(j["nuscenes"]["sparsedrive"]["evaluated_samples"], 3);
+  const double l2 = j["nuscenes"]["sparsedrive"]["L2_m"]["avg"].get<double>();
+  EXPECT_TRUE(std::isfinite(l2) && l2 > 0) << l2;
+  fs::remove_all(out);
+}
+
 TEST(NuscenesCli, ConvertRoundTrips) {
   const std::string out = tmp("convert");
   auto r = test_support::run_command(std::string(PRIX_BINARY) + " convert nuscenes --root " + kRoot +
