@@ -2,7 +2,7 @@
 
 #include <cmath>
 
-#include "prix/eval/geos.h"
+#include "prix/geom/geos.h"
 #include "prix/eval/metric_cache.h"
 
 namespace prix::eval {

@@ -4,7 +4,7 @@
 #include <cmath>
 #include <limits>
 
-#include "prix/eval/geos.h"
+#include "prix/geom/geos.h"
 #include "prix/scene/scene.h"
 
 namespace prix::eval {

@@ -12,55 +12,13 @@
 namespace prix::geom {
 
 namespace {
-
-
-// One GEOS context per thread (the *_r API is thread-safe only with distinct handles).
-struct Ctx {
-  GEOSContextHandle_t h;
-  Ctx() {
-    h = GEOS_init_r();
-    GEOSContext_setErrorMessageHandler_r(h, [](const char*, void*) {}, nullptr);
-    GEOSContext_setNoticeMessageHandler_r(h, [](const char*, void*) {}, nullptr);
-  }
-  ~Ctx() { GEOS_finish_r(h); }
-};
-GEOSContextHandle_t ctx() {
-  thread_local Ctx c;
-  return c.h;
-}
-
-GEOSCoordSequence* seq(const std::vector<Vec2>& pts, bool close) {
-  const bool need = close && !pts.empty() && (pts.front().x != pts.back().x || pts.front().y != pts.back().y);
-  const unsigned n = (unsigned)pts.size() + (need ? 1 : 0);
-  GEOSCoordSequence* s = GEOSCoordSeq_create_r(ctx(), n, 2);
-  for (unsigned i = 0; i < pts.size(); ++i) GEOSCoordSeq_setXY_r(ctx(), s, i, pts[i].x, pts[i].y);
-  if (need) GEOSCoordSeq_setXY_r(ctx(), s, n - 1, pts[0].x, pts[0].y);
-  return s;
-}
-Geometry checked(GEOSGeometry* g, const char* what) {
-  if (!g) throw Error(std::string("GEOS failed: ") + what);
-  return Geometry(g);
-}
-bool pred(char r, const char* what) {
-  if (r == 2) throw Error(std::string("GEOS predicate failed: ") + what);
-  return r == 1;
-}
+using geos::checked;
+using geos::ctx;
+GEOSCoordSequence* seq(const std::vector<Vec2>& pts, bool close) { return geos::coord_seq(pts, close); }
+bool pred(char r, const char* what) { return geos::predicate(r, what); }
 }  // namespace
 
-Geometry::Geometry(GEOSGeometry* g) : g_(g) {}
-Geometry::Geometry(Geometry&& o) noexcept : g_(o.g_) { o.g_ = nullptr; }
-Geometry& Geometry::operator=(Geometry&& o) noexcept {
-  if (this != &o) {
-    if (g_) GEOSGeom_destroy_r(ctx(), g_);
-    g_ = o.g_;
-    o.g_ = nullptr;
-  }
-  return *this;
-}
-Geometry::~Geometry() {
-  if (g_) GEOSGeom_destroy_r(ctx(), g_);
-}
-bool Geometry::empty() const { return !g_ || GEOSisEmpty_r(ctx(), g_) == 1; }
+bool is_empty(const Geometry& g) { return !g || GEOSisEmpty_r(ctx(), g.get()) == 1; }
 
 Geometry make_polygon(const Ring& ring) {
   if (ring.size() < 3) return checked(GEOSGeom_createEmptyPolygon_r(ctx()), "empty polygon");

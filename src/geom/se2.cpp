@@ -1,5 +1,7 @@
 #include "prix/geom/se2.h"
 
+#include "prix/geom/vehicle.h"
+
 #include <cmath>
 
 namespace prix::geom {
@@ -47,12 +49,11 @@ Ring box_ring(const OrientedBox& b) {
 }
 
 OrientedBox ego_box(const Pose2& ra) {
-  constexpr double kHalfLength = (4.049 + 1.127) / 2.0, kWidth = 1.1485 * 2.0;
-  constexpr double kToCenter = kHalfLength - 1.127;
+  constexpr double kToCenter = kPacifica.rear_axle_to_center_m();
   OrientedBox b;
   b.center = {ra.x + kToCenter * std::cos(ra.heading), ra.y + kToCenter * std::sin(ra.heading), ra.heading};
-  b.length = 4.049 + 1.127;
-  b.width = kWidth;
+  b.length = kPacifica.length_m();
+  b.width = kPacifica.width_m;
   return b;
 }
 

@@ -249,18 +249,12 @@ Pose2 end_pose(const Polyline& l) {
 Pose2 start_pose(const Polyline& l) { return {l[0].x, l[0].y, std::atan2(l[1].y - l[0].y, l[1].x - l[0].x)}; }
 }  // namespace
 
-Junction add_junction(Net& net, const Vec2& c, const JunctionOpts& o, Rng& rng) {
-  Junction j;
-  j.id = net.new_id("intersection");
-  j.center = c;
-  j.present.assign(4, true);
-  if (o.missing_arm >= 0) j.present[o.missing_arm] = false;
-  j.heading.resize(4);
-  for (int a = 0; a < 4; ++a)
-    j.heading[a] = a * M_PI / 2 + (a == 2 ? 0.0 : rng.u(-o.jitter_deg, o.jitter_deg) * M_PI / 180);
-  const double w = o.lane_w, walk = 3.0;
-  const double half = std::max(o.main_lanes, o.cross_lanes) * w;
-  j.mouth = half + walk + 4.0;
+namespace {
+// The four (or three) arms: outward roads from the junction mouth, roadside structures clear of
+// the crossing roads. All of the junction's random draws happen here, in arm order.
+void add_junction_arms(Net& net, Junction& j, const JunctionOpts& o, Rng& rng, double walk, double half) {
+  const Vec2 c = j.center;
+  const double w = o.lane_w;
   j.arms.resize(4);
   for (int a = 0; a < 4; ++a) {
     if (!j.present[a]) continue;
@@ -278,8 +272,10 @@ Junction add_junction(Net& net, const Vec2& c, const JunctionOpts& o, Rng& rng) 
     add_roadside(net, ref, j.arms[a].right_w + walk, -1, half + walk + 2, rng);
     add_roadside(net, ref, j.arms[a].left_w + walk, +1, half + walk + 2, rng);
   }
-  scene::Map& m = net.map;
-  // Intersection polygon: hull of the mouths.
+}
+
+// The intersection polygon: hull of the arm mouths.
+void add_intersection_area(scene::Map& m, const Junction& j) {
   std::vector<Vec2> mouth_pts;
   for (int a = 0; a < 4; ++a) {
     if (!j.present[a]) continue;
@@ -291,7 +287,13 @@ Junction add_junction(Net& net, const Vec2& c, const JunctionOpts& o, Rng& rng) 
     auto rings = geom::exterior_rings(geom::convex_hull(mouth_pts));
     m.intersections.push_back({j.id, rings.empty() ? Ring{} : rings[0]});
   }
-  // Connectors.
+}
+
+// One lane connector per movement (straight on every lane pair, left from the leftmost lane,
+// right from the rightmost), grouped by (arm in, arm out) for the roadblock connectors.
+std::map<std::pair<int, int>, std::vector<std::string>> add_connectors(Net& net, Junction& j, const JunctionOpts& o) {
+  scene::Map& m = net.map;
+  const double w = o.lane_w;
   std::map<std::pair<int, int>, std::vector<std::string>> groups;
   for (int a = 0; a < 4; ++a) {
     if (!j.present[a]) continue;
@@ -341,6 +343,12 @@ Junction add_junction(Net& net, const Vec2& c, const JunctionOpts& o, Rng& rng) 
       }
     }
   }
+  return groups;
+}
+
+// A roadblock connector per (arm in, arm out): the largest ring of its connectors' union.
+void add_roadblock_connectors(Net& net, const Junction& j, const std::map<std::pair<int, int>, std::vector<std::string>>& groups) {
+  scene::Map& m = net.map;
   for (auto& [key, ids] : groups) {
     scene::RoadblockConnector rbc;
     rbc.id = net.new_id("rbc");
@@ -365,32 +373,20 @@ Junction add_junction(Net& net, const Vec2& c, const JunctionOpts& o, Rng& rng) 
     if (!rings.empty()) rbc.polygon = rings[best];
     m.roadblock_connectors.push_back(std::move(rbc));
   }
-  // Crosswalks, stop lines, corner walkways, signals.
-  for (int a = 0; a < 4; ++a) {
-    if (!j.present[a]) continue;
-    const Road& r = j.arms[a];
-    const Polyline ext{at(r.ref, 0, 0), at(r.ref, 1, 0)};
-    const double h = j.heading[a];
-    Vec2 u{std::cos(h), std::sin(h)}, n{-std::sin(h), std::cos(h)};
-    Vec2 base = c + j.mouth * u;
-    auto P = [&](double along, double lat) { return base + along * u + lat * n; };
-    m.crosswalks.push_back({net.new_id("crosswalk"),
-                            {P(-4.5, -r.right_w), P(-1.0, -r.right_w), P(-1.0, r.left_w), P(-4.5, r.left_w)}});
-    m.markings.push_back({{P(0.3, 0.2), P(0.3, r.left_w - 0.1)}, false, false, 0.45});
-    int b = (a + 1) % 4;
-    while (!j.present[b]) b = (b + 1) % 4;
-    const Road& rb = j.arms[b];
-    Vec2 hb{std::cos(j.heading[b]), std::sin(j.heading[b])}, nb{-hb.y, hb.x};
-    Vec2 bb = c + j.mouth * hb;
-    std::vector<Vec2> corner{P(0, r.left_w), P(0, r.left_w + walk), bb - (rb.right_w + walk) * nb, bb - rb.right_w * nb};
-    auto rings = geom::exterior_rings(geom::convex_hull(corner));
-    if (!rings.empty()) m.walkways.push_back({net.new_id("walkway"), rings[0]});
-    net.kerbs.push_back({corner[0], corner[3]});
-    // Signals: a mast arm over the incoming lanes on the near side, and a far-side head.
+}
+
+// Signals of arm a: a mast arm over the incoming lanes on the near side, and a far-side head.
+void add_signals(Net& net, const Junction& j, int a, double w) {
+  const Vec2 c = j.center;
+  const Road& r = j.arms[a];
+  const double h = j.heading[a];
+  Vec2 u{std::cos(h), std::sin(h)}, n{-std::sin(h), std::cos(h)};
+  Vec2 base = c + j.mouth * u;
+  auto P = [&](double along, double lat) { return base + along * u + lat * n; };
     std::vector<std::string> conns;
     for (auto& [key, id] : j.conn)
       if (std::get<0>(key) == a) conns.push_back(id);
-    if (conns.empty()) continue;
+    if (conns.empty()) return;
     Solid pole;
     Vec2 pp = P(1.5, r.left_w + 0.8);
     pole.box = {{pp.x, pp.y, 0}, 0.25, 0.25};
@@ -418,7 +414,55 @@ Junction add_junction(Net& net, const Vec2& c, const JunctionOpts& o, Rng& rng) 
       net.solids.push_back(fpole);
       net.signals.push_back({fp, 3.4, j.heading[o2] + M_PI, conns});
     }
+}
+
+// Crosswalks, stop lines, corner walkways and kerbs, and the signals of every arm.
+void add_junction_furniture(Net& net, const Junction& j, double w, double walk) {
+  const Vec2 c = j.center;
+  scene::Map& m = net.map;
+  // Crosswalks, stop lines, corner walkways, signals.
+  for (int a = 0; a < 4; ++a) {
+    if (!j.present[a]) continue;
+    const Road& r = j.arms[a];
+    const Polyline ext{at(r.ref, 0, 0), at(r.ref, 1, 0)};
+    const double h = j.heading[a];
+    Vec2 u{std::cos(h), std::sin(h)}, n{-std::sin(h), std::cos(h)};
+    Vec2 base = c + j.mouth * u;
+    auto P = [&](double along, double lat) { return base + along * u + lat * n; };
+    m.crosswalks.push_back({net.new_id("crosswalk"),
+                            {P(-4.5, -r.right_w), P(-1.0, -r.right_w), P(-1.0, r.left_w), P(-4.5, r.left_w)}});
+    m.markings.push_back({{P(0.3, 0.2), P(0.3, r.left_w - 0.1)}, false, false, 0.45});
+    int b = (a + 1) % 4;
+    while (!j.present[b]) b = (b + 1) % 4;
+    const Road& rb = j.arms[b];
+    Vec2 hb{std::cos(j.heading[b]), std::sin(j.heading[b])}, nb{-hb.y, hb.x};
+    Vec2 bb = c + j.mouth * hb;
+    std::vector<Vec2> corner{P(0, r.left_w), P(0, r.left_w + walk), bb - (rb.right_w + walk) * nb, bb - rb.right_w * nb};
+    auto rings = geom::exterior_rings(geom::convex_hull(corner));
+    if (!rings.empty()) m.walkways.push_back({net.new_id("walkway"), rings[0]});
+    net.kerbs.push_back({corner[0], corner[3]});
+    add_signals(net, j, a, w);
   }
+}
+}  // namespace
+
+Junction add_junction(Net& net, const Vec2& c, const JunctionOpts& o, Rng& rng) {
+  Junction j;
+  j.id = net.new_id("intersection");
+  j.center = c;
+  j.present.assign(4, true);
+  if (o.missing_arm >= 0) j.present[o.missing_arm] = false;
+  j.heading.resize(4);
+  for (int a = 0; a < 4; ++a)
+    j.heading[a] = a * M_PI / 2 + (a == 2 ? 0.0 : rng.u(-o.jitter_deg, o.jitter_deg) * M_PI / 180);
+  const double walk = 3.0;
+  const double half = std::max(o.main_lanes, o.cross_lanes) * o.lane_w;
+  j.mouth = half + walk + 4.0;
+  add_junction_arms(net, j, o, rng, walk, half);
+  add_intersection_area(net.map, j);
+  const auto groups = add_connectors(net, j, o);
+  add_roadblock_connectors(net, j, groups);
+  add_junction_furniture(net, j, o.lane_w, walk);
   return j;
 }
 

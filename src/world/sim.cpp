@@ -1,5 +1,7 @@
 #include "sim.h"
 
+#include "prix/geom/vehicle.h"
+
 #include <algorithm>
 #include <cmath>
 
@@ -11,7 +13,7 @@ using geom::Pose2;
 using geom::Vec2;
 
 namespace {
-constexpr double kRearToCenter = 1.461, kRearToFront = 4.049;
+constexpr double kRearToCenter = geom::kPacifica.rear_axle_to_center_m(), kRearToFront = geom::kPacifica.front_length_m;
 
 void update_pose(Actor& a) {
   if (!a.has_path) {

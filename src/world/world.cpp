@@ -12,6 +12,7 @@
 #include "prix/core/error.h"
 #include "prix/geom/polygon.h"
 #include "prix/geom/se2.h"
+#include "prix/geom/vehicle.h"
 #include "prix/scene/map_check.h"
 #include "prix/scene/scene_json.h"
 #include "prix/world/render.h"
@@ -132,6 +133,8 @@ DrivingCommand driving_command(const Polyline& route, const Pose2& ego) {
 
 namespace {
 
+constexpr geom::VehicleParameters kEgo = geom::kPacifica;  // the world's ego is the scored vehicle
+
 struct Setup {
   Net net;
   std::vector<Actor> actors;  // [0] = ego
@@ -191,7 +194,7 @@ bool free_at(const Setup& su, const Path& p, double s, double margin) {
   for (auto& a : su.actors) {
     if (a.kind == Actor::Ped) continue;
     Pose2 c = a.has_path ? a.path.pose(a.s) : a.pose;
-    if (a.kind == Actor::Ego) c = a.path.pose(a.s + 1.461);
+    if (a.kind == Actor::Ego) c = a.path.pose(a.s + kEgo.rear_axle_to_center_m());
     if (std::hypot(c.x - q.x, c.y - q.y) < margin) return false;
   }
   return true;
@@ -306,7 +309,7 @@ Actor make_ego(const Path& p, double s, double v, double v0) {
   e.token = "ego";
   e.path = p, e.has_path = true;
   e.s = s, e.v = v, e.v0 = v0;
-  e.length = 5.176, e.width = 2.297, e.height = 1.777;
+  e.length = kEgo.length_m(), e.width = kEgo.width_m, e.height = kEgo.height_m;
   e.T = 1.5, e.amax = 1.4, e.b = 2.0, e.s0 = 2.5, e.alat = 1.8;
   return e;
 }
@@ -341,7 +344,7 @@ void scn_road(Setup& su, Rng& r, const std::string& kind) {
     const double vl = std::max(3.0, v_e + r.u(-2.0, 1.5));
     const double gap = r.u(10, 30) + vl * 0.8;
     su.actors.push_back(make_ego(epath, s_e, v_e, rs.limit));
-    Actor& lead = add_car(su, r, lane, s_e + 4.049 + gap + 2.5, vl, vl * r.u(1.0, 1.15));
+    Actor& lead = add_car(su, r, lane, s_e + kEgo.front_length_m + gap + 2.5, vl, vl * r.u(1.0, 1.15));
     if (r.p(0.6)) {
       lead.brake_t = r.u(-1.0, 2.5);
       lead.brake_decel = r.u(1.5, 3.5);
@@ -356,7 +359,7 @@ void scn_road(Setup& su, Rng& r, const std::string& kind) {
     const double D = r.u(10, 30) + reaction_room(v_e, rs.limit, t_react);
     su.actors.push_back(make_ego(epath, s_e, v_e, rs.limit));
     su.actors[0].aware_t = t_react;
-    double s = s_e + 4.049 + D;
+    double s = s_e + kEgo.front_length_m + D;
     for (int n = r.i(1, 3); n > 0; --n) {
       Actor& c = add_car(su, r, lane, s + 2.5, 0, 0);
       c.s = s + c.length / 2;
@@ -366,7 +369,7 @@ void scn_road(Setup& su, Rng& r, const std::string& kind) {
     if (rd.fwd.size() > 1 && r.p(0.5)) {  // jammed neighbour lane
       const int k = ego_lane == 0 ? 1 : ego_lane - 1;
       Path pl = make_path(su.net, {rd.fwd[k]});
-      double s2 = s_e + 4.049 + D + r.u(-15, 5);
+      double s2 = s_e + kEgo.front_length_m + D + r.u(-15, 5);
       for (int n = r.i(1, 3); n > 0; --n) {
         Actor& c = add_car(su, r, pl, s2, 0, 0);
         c.s = s2 + c.length / 2;
@@ -376,12 +379,12 @@ void scn_road(Setup& su, Rng& r, const std::string& kind) {
   } else if (kind == "obstacle") {
     const double D = r.u(55, 80);
     v_e = std::min(rs.limit * r.u(0.5, 0.9), 12.0);
-    const double s_obs = s_e + 4.049 + D;
+    const double s_obs = s_e + kEgo.front_length_m + D;
     if (lc_obstacle) {
       const int k2 = ego_lane > 0 ? ego_lane - 1 : ego_lane + 1;
       Path other = make_path(su.net, {rd.fwd[k2]});
       const double len = std::max(30.0, 3.5 * v_e);  // peak lateral acceleration ~1.7 m/s^2
-      const double s_lc = s_obs - 14 - len - 4.049;
+      const double s_lc = s_obs - 14 - len - kEgo.front_length_m;
       epath = blend_paths(lane, other, s_lc, len);
       avoid_lane = k2, avoid_from = s_e - 40, avoid_to = s_obs + 60;
     }
@@ -420,7 +423,7 @@ void scn_road(Setup& su, Rng& r, const std::string& kind) {
     su.actors.push_back(make_ego(epath, s_e, v_e, rs.limit));
     su.actors[0].aware_t = t_react;
     const Path ref = path_from_line(rd.ref);
-    const double s_cw = geom::project(rd.ref, {lane.pose(s_e + 4.049 + D).x, lane.pose(s_e + 4.049 + D).y}).s;
+    const double s_cw = geom::project(rd.ref, {lane.pose(s_e + kEgo.front_length_m + D).x, lane.pose(s_e + kEgo.front_length_m + D).y}).s;
     const double hw = 2.0;
     geom::Ring cw;
     for (auto [ds, lat] : std::vector<std::pair<double, double>>{{-hw, -rd.right_w}, {hw, -rd.right_w}, {hw, rd.left_w}, {-hw, rd.left_w}}) {
@@ -449,13 +452,32 @@ void scn_road(Setup& su, Rng& r, const std::string& kind) {
 }
 
 // ---------- junction scenarios ----------
-void scn_junction(Setup& su, Rng& r, const std::string& kind) {
+enum class JunctionMode { Approach, Waiting, TurnsGreen, JustGreen };
+
+// A junction scenario's layout: the junction, the ego's movement and where it starts.
+struct JunctionScn {
   JunctionOpts jo;
+  Junction j;
+  int turn = 0;    // 0 straight, 1 left, 3 right (exit arm)
+  int lane_k = 0;  // the ego's incoming lane on arm 2
+  // Where the ego is at t = -1.5 relative to the stop line.
+  // TurnsGreen: waiting at a red light that turns green within the 4 s horizon, so a plan that
+  // leaves at once runs the red (NAVSIM v2's TLC) while the expert waits for it.
+  JunctionMode mode = JunctionMode::Approach;
+  Path ep;         // the ego's path
+  double s_line = 0, s_e = 0, v_e = 0;
+};
+
+// The junction, the ego on its movement and the light phases. (Random draws in the order the
+// catalogue has always made them: changing it changes every junction scene of a seed.)
+JunctionScn junction_setup(Setup& su, Rng& r, const std::string& kind) {
+  JunctionScn x;
+  JunctionOpts& jo = x.jo;
   jo.main_lanes = r.i(1, 3) == 3 ? 3 : r.i(1, 2);
   jo.cross_lanes = r.i(1, 2);
   jo.lane_w = r.u(3.3, 3.7);
   jo.speed_mps = r.u(11, 15);
-  int turn;  // 0 straight, 1 left, 3 right (exit arm)
+  int& turn = x.turn;
   if (kind == "turn_left") turn = 1;
   else if (kind == "turn_right") turn = 3;
   else if (kind == "intersection_straight") turn = 0;
@@ -467,84 +489,99 @@ void scn_junction(Setup& su, Rng& r, const std::string& kind) {
       if (a != turn) opts.push_back(a);
     jo.missing_arm = opts[r.i(0, (int)opts.size() - 1)];
   }
-  // Where the ego is at t = -1.5 relative to the stop line.
-  // TurnsGreen: waiting at a red light that turns green within the 4 s horizon, so a plan that
-  // leaves at once runs the red (NAVSIM v2's TLC) while the expert waits for it.
-  enum { Approach, Waiting, TurnsGreen, JustGreen } mode = Approach;
+  JunctionMode& mode = x.mode;
   double d_line;  // ego front -> stop line at t = -1.5
-  double v_e;
+  double& v_e = x.v_e;
   if (kind == "red_light") {
     const double m = r.u();
-    mode = m < 0.55 ? Approach : (m < 0.68 ? Waiting : (m < 0.8 ? TurnsGreen : JustGreen));
+    mode = m < 0.55 ? JunctionMode::Approach : (m < 0.68 ? JunctionMode::Waiting : (m < 0.8 ? JunctionMode::TurnsGreen : JunctionMode::JustGreen));
   }
   double t_react = -1e9;
-  if (mode == Approach && kind == "red_light") {
+  if (mode == JunctionMode::Approach && kind == "red_light") {
     // The ego notices the red light (and any queue at it) at t_react.
     v_e = r.u(5, 11);
     t_react = aware_time(r);
     d_line = r.u(4, 20) + reaction_room(v_e, jo.speed_mps, t_react);
-  } else if (mode == Approach) {
+  } else if (mode == JunctionMode::Approach) {
     d_line = r.u(2, 22);
     v_e = std::min(r.u(5, 11), std::sqrt(2 * 2.2 * std::max(d_line - 4, 1.0)));
   } else {
     d_line = r.u(1.0, 1.4);  // where IDM holds the ego before the line
     v_e = 0;
   }
-  const double jx = 0;  // placeholder for readability
-  (void)jx;
-  Junction j = add_junction(su.net, {0, 0}, jo, r);
+  x.j = add_junction(su.net, {0, 0}, jo, r);
+  const Junction& j = x.j;
   Net& net = su.net;
   const Road& a2 = j.arms[2];
   const int nin = (int)a2.bwd.size();
-  int lane_k = turn == 1 ? 0 : (turn == 3 ? nin - 1 : r.i(0, std::min(nin, (int)j.arms[0].fwd.size()) - 1));
-  std::string conn = junction_connector(j, 2, lane_k, turn == 0 ? 0 : turn);
+  x.lane_k = turn == 1 ? 0 : (turn == 3 ? nin - 1 : r.i(0, std::min(nin, (int)j.arms[0].fwd.size()) - 1));
+  std::string conn = junction_connector(j, 2, x.lane_k, turn == 0 ? 0 : turn);
   if (conn.empty()) throw Error("world: junction without the ego's connector");
   std::string out = net.map.find_connector(conn)->to_lane_id;
-  su.route_ids = {a2.bwd[lane_k], conn, out};
-  Path ep = make_path(net, su.route_ids);
-  const double s_line = ep.pieces[1].first;
-  const double s_e = s_line - 4.049 - d_line;
-  su.actors.push_back(make_ego(ep, s_e, v_e, jo.speed_mps));
+  su.route_ids = {a2.bwd[x.lane_k], conn, out};
+  x.ep = make_path(net, su.route_ids);
+  x.s_line = x.ep.pieces[1].first;
+  x.s_e = x.s_line - kEgo.front_length_m - d_line;
+  su.actors.push_back(make_ego(x.ep, x.s_e, v_e, jo.speed_mps));
   su.actors[0].aware_t = t_react;
   // Lights.
   if (kind == "red_light") {
-    if (mode == JustGreen) su.lights.g0 = r.u(-1.3, -0.3), su.lights.g1 = 100;
-    else if (mode == TurnsGreen) su.lights.g0 = r.u(0.8, 3.0), su.lights.g1 = 100, su.lights.cross_red_throughout = true;
+    if (mode == JunctionMode::JustGreen) su.lights.g0 = r.u(-1.3, -0.3), su.lights.g1 = 100;
+    else if (mode == JunctionMode::TurnsGreen) su.lights.g0 = r.u(0.8, 3.0), su.lights.g1 = 100, su.lights.cross_red_throughout = true;
     else su.lights.g0 = 100, su.lights.g1 = 101;
   } else {
     su.lights.g0 = -100, su.lights.g1 = 100;
   }
-  const bool cross_green = !su.lights.red(1, 0.0);  // phase 1 (cross traffic) green now
-  // Queue ahead of the ego at a red light.
-  if (kind == "red_light" && mode == Approach && r.p(0.4)) {
-    double s = s_line - 1.5;
+  return x;
+}
+
+// A queue ahead of an approaching ego at a red light (the hazard the cameras must show).
+void add_red_light_queue(Setup& su, Rng& r, const std::string& kind, const JunctionScn& x) {
+  const JunctionOpts& jo = x.jo;
+  if (kind == "red_light" && x.mode == JunctionMode::Approach && r.p(0.4)) {
+    double s = x.s_line - 1.5;
     for (int n = r.i(1, 2); n > 0; --n) {
-      Actor& c = add_car(su, r, ep, s, 0, jo.speed_mps);
+      Actor& c = add_car(su, r, x.ep, s, 0, jo.speed_mps);
       c.s = s - c.length / 2;
       c.hazard = true;
-      if (c.s - c.length / 2 < s_e + 4.049 + 12.0) {  // keep room for the ego to stop behind
+      if (c.s - c.length / 2 < x.s_e + kEgo.front_length_m + 12.0) {  // keep room for the ego to stop behind
         su.actors.pop_back();
         break;
       }
       s = c.s - c.length / 2 - r.u(2.0, 3.5);
     }
   }
-  // Neighbour lanes on the ego's arm.
+}
+
+// Cars on the other incoming lanes of the ego's arm.
+void add_neighbour_lane_cars(Setup& su, Rng& r, const std::string& kind, const JunctionScn& x) {
+  const Junction& j = x.j;
+  const JunctionOpts& jo = x.jo;
+  const Net& net = su.net;
+  const Road& a2 = j.arms[2];
+  const int nin = (int)a2.bwd.size();
   for (int k = 0; k < nin; ++k) {
-    if (k == lane_k || !r.p(0.5)) continue;
+    if (k == x.lane_k || !r.p(0.5)) continue;
     auto it = net.succ.find(a2.bwd[k]);
     if (it == net.succ.end() || it->second.empty()) continue;
     const std::string c2 = it->second[r.i(0, (int)it->second.size() - 1)];
     Path p = make_path(net, {a2.bwd[k], c2, net.map.find_connector(c2)->to_lane_id});
     const double sl = p.pieces[1].first;
-    if (kind == "red_light" && mode != JustGreen) {
+    if (kind == "red_light" && x.mode != JunctionMode::JustGreen) {
       add_car(su, r, p, sl - 4.0, 0, jo.speed_mps);
-    } else if (mode == Approach) {
-      const double s = s_e + r.u(-25, 30);
-      if (s > 5 && s < sl - 6) add_car(su, r, p, s, std::max(v_e, 4.0), jo.speed_mps);
+    } else if (x.mode == JunctionMode::Approach) {
+      const double s = x.s_e + r.u(-25, 30);
+      if (s > 5 && s < sl - 6) add_car(su, r, p, s, std::max(x.v_e, 4.0), jo.speed_mps);
     }
   }
-  // Cross traffic (arms 1 and 3) and oncoming (arm 0).
+}
+
+// Cross traffic (arms 1 and 3) and oncoming (arm 0): queued at red, flowing at green.
+void add_cross_and_oncoming_traffic(Setup& su, Rng& r, const std::string& kind, const JunctionScn& x) {
+  const Junction& j = x.j;
+  const JunctionOpts& jo = x.jo;
+  const Net& net = su.net;
+  const bool cross_green = !su.lights.red(1, 0.0);  // phase 1 (cross traffic) green now
   for (int a : {1, 3, 0}) {
     if (!j.present[a]) continue;
     const Road& ra = j.arms[a];
@@ -552,7 +589,7 @@ void scn_junction(Setup& su, Rng& r, const std::string& kind) {
       const int straight = (a + 2) % 4;
       const int right = (a + 1) % 4;
       int exit = j.present[straight] ? straight : right;
-      if (a == 0 && turn == 1 && exit == straight && r.p(0.5)) continue;
+      if (a == 0 && x.turn == 1 && exit == straight && r.p(0.5)) continue;
       std::string c2 = junction_connector(j, a, k, exit);
       if (c2.empty()) c2 = junction_connector(j, a, k, right);
       if (c2.empty()) continue;
@@ -571,7 +608,7 @@ void scn_junction(Setup& su, Rng& r, const std::string& kind) {
         double s = sl + r.u(-70, 10);
         for (int n = r.i(0, 2); n > 0; --n) {
           if (s < 5) break;
-          if (a == 0 && turn == 1) s = std::min(s, sl - 70);  // oncoming stays clear of a left turn
+          if (a == 0 && x.turn == 1) s = std::min(s, sl - 70);  // oncoming stays clear of a left turn
           if (s < 5) break;
           add_car(su, r, p, s, jo.speed_mps * r.u(0.6, 0.9), jo.speed_mps * r.u(0.8, 1.0));
           s -= r.u(22, 40);
@@ -579,9 +616,13 @@ void scn_junction(Setup& su, Rng& r, const std::string& kind) {
       }
     }
   }
-  // Pedestrians crossing the exit arm's crosswalk while the ego turns: it has to yield.
+}
+
+// Pedestrians crossing the exit arm's crosswalk while the ego turns: it has to yield.
+void add_turn_pedestrians(Setup& su, Rng& r, const std::string& kind, const JunctionScn& x) {
+  const Junction& j = x.j;
   if ((kind == "turn_left" || kind == "turn_right") && r.p(0.35)) {
-    const int ex = turn;
+    const int ex = x.turn;
     const Road& re = j.arms[ex];
     const double h = j.heading[ex];
     const Vec2 u{std::cos(h), std::sin(h)}, n{-std::sin(h), std::cos(h)};
@@ -593,8 +634,14 @@ void scn_junction(Setup& su, Rng& r, const std::string& kind) {
       add_ped(su, r, from_right ? Polyline{a, b} : Polyline{b, a}, r.u(1.0, 1.5), r.u(-1.5, 1.5));
     }
   }
+}
+
+// A follower behind the ego and pedestrians on the walkways (not crossing).
+void add_junction_background(Setup& su, Rng& r, const std::string& kind, const JunctionScn& x) {
+  const Junction& j = x.j;
+  const JunctionOpts& jo = x.jo;
   // Follower behind the ego.
-  if (r.p(0.35) && s_e > 30) add_car(su, r, ep, s_e - r.u(10, 20), v_e, jo.speed_mps);
+  if (r.p(0.35) && x.s_e > 30) add_car(su, r, x.ep, x.s_e - r.u(10, 20), x.v_e, jo.speed_mps);
   // Pedestrians on walkways, not crossing.
   for (int n = r.i(0, 4); n > 0; --n) {
     int a = r.i(0, 3);
@@ -608,6 +655,15 @@ void scn_junction(Setup& su, Rng& r, const std::string& kind) {
     if (r.p(0.5)) line = geom::reversed(line);
     add_ped(su, r, line, r.u(0.9, 1.5), -10);
   }
+}
+
+void scn_junction(Setup& su, Rng& r, const std::string& kind) {
+  const JunctionScn x = junction_setup(su, r, kind);
+  add_red_light_queue(su, r, kind, x);
+  add_neighbour_lane_cars(su, r, kind, x);
+  add_cross_and_oncoming_traffic(su, r, kind, x);
+  add_turn_pedestrians(su, r, kind, x);
+  add_junction_background(su, r, kind, x);
 }
 
 // ---------- validation ----------

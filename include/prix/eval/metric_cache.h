@@ -10,7 +10,7 @@
 #include <unordered_map>
 #include <vector>
 
-#include "prix/eval/geos.h"
+#include "prix/geom/geos.h"
 #include "prix/eval/simulation.h"
 #include "prix/scene/scene.h"
 

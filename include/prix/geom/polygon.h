@@ -1,4 +1,4 @@
-// Polygon operations through the thread-safe GEOS C API (one GEOS context per thread).
+// Polygon operations on rings and polylines, over the project's one GEOS layer (geos.h).
 // Predicates follow GEOS semantics: intersects counts touching, contains excludes the boundary.
 // Rings may be open or closed; they are closed when converted.
 #pragma once
@@ -6,34 +6,16 @@
 #include <string>
 #include <vector>
 
+#include "prix/geom/geos.h"
 #include "prix/geom/types.h"
-
-typedef struct GEOSGeom_t GEOSGeometry;
 
 namespace prix::geom {
 
-// An owned GEOS geometry (polygon, multipolygon, linestring, point, ...).
-class Geometry {
- public:
-  Geometry() = default;
-  explicit Geometry(GEOSGeometry* g);
-  Geometry(Geometry&&) noexcept;
-  Geometry& operator=(Geometry&&) noexcept;
-  Geometry(const Geometry&) = delete;
-  Geometry& operator=(const Geometry&) = delete;
-  ~Geometry();
-  GEOSGeometry* get() const { return g_; }
-  GEOSGeometry* release() {
-    GEOSGeometry* g = g_;
-    g_ = nullptr;
-    return g;
-  }
-  bool empty() const;
-  explicit operator bool() const { return g_ != nullptr; }
-
- private:
-  GEOSGeometry* g_ = nullptr;
-};
+// An owned GEOS geometry (polygon, multipolygon, linestring, point, ...): the one GEOS owner
+// type of the project (geos.h).
+using Geometry = geos::Geom;
+// True for a null or empty geometry.
+bool is_empty(const Geometry& g);
 
 Geometry make_polygon(const Ring& ring);
 Geometry make_linestring(const Polyline& line);

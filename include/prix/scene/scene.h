@@ -14,20 +14,22 @@
 #include <vector>
 
 #include "prix/geom/types.h"
+#include "prix/geom/vehicle.h"
 
 namespace prix::scene {
 
-// nuPlan Pacifica (navsim-scoring spec §0.1), computed as nuPlan does.
+// The ego vehicle's dimensions as named constants (derived from geom::kPacifica, the one
+// vehicle description).
 struct EgoVehicle {
-  static constexpr double kWidth = 1.1485 * 2.0;             // 2.297
-  static constexpr double kFrontLength = 4.049;              // rear axle -> front bumper
-  static constexpr double kRearLength = 1.127;               // rear axle -> rear bumper
-  static constexpr double kLength = 4.049 + 1.127;           // 5.176
-  static constexpr double kHalfLength = kLength / 2.0;       // 2.588
-  static constexpr double kHalfWidth = kWidth / 2.0;         // 1.1485
-  static constexpr double kRearAxleToCenter = kHalfLength - 1.127;  // 1.461
-  static constexpr double kWheelBase = 3.089;
-  static constexpr double kHeight = 1.777;
+  static constexpr double kWidth = geom::kPacifica.width_m;                  // 2.297
+  static constexpr double kFrontLength = geom::kPacifica.front_length_m;     // rear axle -> front bumper
+  static constexpr double kRearLength = geom::kPacifica.rear_length_m;       // rear axle -> rear bumper
+  static constexpr double kLength = geom::kPacifica.length_m();              // 5.176
+  static constexpr double kHalfLength = geom::kPacifica.half_length_m();     // 2.588
+  static constexpr double kHalfWidth = geom::kPacifica.half_width_m();       // 1.1485
+  static constexpr double kRearAxleToCenter = geom::kPacifica.rear_axle_to_center_m();  // 1.461
+  static constexpr double kWheelBase = geom::kPacifica.wheel_base_m;
+  static constexpr double kHeight = geom::kPacifica.height_m;
 };
 
 // Driving command, in NAVSIM's one-hot index order (left, straight, right, unknown).

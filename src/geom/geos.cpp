@@ -1,4 +1,4 @@
-#include "prix/eval/geos.h"
+#include "prix/geom/geos.h"
 
 #include <cstdarg>
 #include <cstdio>
@@ -6,10 +6,12 @@
 
 #include "prix/core/error.h"
 
-namespace prix::eval::geos {
+namespace prix::geos {
 namespace {
+// GEOS reports errors through a handler; the message is kept for the exception that follows.
+thread_local std::string g_last_error;
 void geos_notice(const char*, void*) {}
-void geos_error(const char* msg, void*) { std::fprintf(stderr, "GEOS error: %s\n", msg); }
+void geos_error(const char* msg, void*) { g_last_error = msg ? msg : ""; }
 
 struct Ctx {
   GEOSContextHandle_t h;
@@ -20,8 +22,14 @@ struct Ctx {
   }
   ~Ctx() { GEOS_finish_r(h); }
 };
+}  // namespace
 
-GEOSCoordSequence* make_seq(const std::vector<geom::Vec2>& pts, bool close) {
+GEOSContextHandle_t ctx() {
+  thread_local Ctx c;
+  return c.h;
+}
+
+GEOSCoordSequence* coord_seq(const std::vector<geom::Vec2>& pts, bool close) {
   size_t n = pts.size();
   bool need_close = close && n > 0 && (pts.front().x != pts.back().x || pts.front().y != pts.back().y);
   GEOSCoordSequence* s = GEOSCoordSeq_create_r(ctx(), n + (need_close ? 1 : 0), 2);
@@ -29,11 +37,14 @@ GEOSCoordSequence* make_seq(const std::vector<geom::Vec2>& pts, bool close) {
   if (need_close) GEOSCoordSeq_setXY_r(ctx(), s, n, pts[0].x, pts[0].y);
   return s;
 }
-}  // namespace
 
-GEOSContextHandle_t ctx() {
-  thread_local Ctx c;
-  return c.h;
+Geom checked(GEOSGeometry* g, const char* what) {
+  if (!g) throw Error(std::string("GEOS ") + what + " failed" + (g_last_error.empty() ? "" : ": " + g_last_error));
+  return Geom(g);
+}
+bool predicate(char r, const char* what) {
+  if (r == 2) throw Error(std::string("GEOS ") + what + " failed" + (g_last_error.empty() ? "" : ": " + g_last_error));
+  return r == 1;
 }
 
 void GeomDeleter::operator()(GEOSGeometry* g) const {
@@ -59,34 +70,38 @@ BBox bbox_of(const std::vector<geom::Vec2>& pts) {
 
 Geom polygon(const std::vector<geom::Vec2>& ring) {
   if (ring.size() < 3) throw Error("polygon needs at least 3 vertices, got " + std::to_string(ring.size()));
-  GEOSGeometry* shell = GEOSGeom_createLinearRing_r(ctx(), make_seq(ring, true));
+  GEOSGeometry* shell = GEOSGeom_createLinearRing_r(ctx(), coord_seq(ring, true));
   if (!shell) throw Error("GEOS: invalid polygon ring");
-  return Geom(GEOSGeom_createPolygon_r(ctx(), shell, nullptr, 0));
+  return checked(GEOSGeom_createPolygon_r(ctx(), shell, nullptr, 0), "polygon");
 }
 
 Geom linestring(const std::vector<geom::Vec2>& pts) {
   if (pts.size() < 2) throw Error("linestring needs at least 2 vertices");
-  return Geom(GEOSGeom_createLineString_r(ctx(), make_seq(pts, false)));
+  return checked(GEOSGeom_createLineString_r(ctx(), coord_seq(pts, false)), "linestring");
 }
 
-Geom point(double x, double y) { return Geom(GEOSGeom_createPointFromXY_r(ctx(), x, y)); }
+Geom point(double x, double y) { return checked(GEOSGeom_createPointFromXY_r(ctx(), x, y), "point"); }
 
-Prepared prepare(const GEOSGeometry* g) { return Prepared(GEOSPrepare_r(ctx(), g)); }
+Prepared prepare(const GEOSGeometry* g) {
+  const GEOSPreparedGeometry* p = GEOSPrepare_r(ctx(), g);
+  if (!p) throw Error("GEOS prepare failed");
+  return Prepared(p);
+}
 
-bool intersects(const GEOSGeometry* a, const GEOSGeometry* b) { return GEOSIntersects_r(ctx(), a, b) == 1; }
-bool within(const GEOSGeometry* a, const GEOSGeometry* b) { return GEOSWithin_r(ctx(), a, b) == 1; }
+bool intersects(const GEOSGeometry* a, const GEOSGeometry* b) { return predicate(GEOSIntersects_r(ctx(), a, b), "intersects"); }
+bool within(const GEOSGeometry* a, const GEOSGeometry* b) { return predicate(GEOSWithin_r(ctx(), a, b), "within"); }
 double distance(const GEOSGeometry* a, const GEOSGeometry* b) {
   double d = 0;
-  GEOSDistance_r(ctx(), a, b, &d);
+  if (!GEOSDistance_r(ctx(), a, b, &d)) throw Error("GEOS distance failed");
   return d;
 }
 double area(const GEOSGeometry* g) {
   double a = 0;
-  GEOSArea_r(ctx(), g, &a);
+  if (!GEOSArea_r(ctx(), g, &a)) throw Error("GEOS area failed");
   return a;
 }
 geom::Vec2 centroid(const GEOSGeometry* g) {
-  Geom c(GEOSGetCentroid_r(ctx(), g));
+  Geom c = checked(GEOSGetCentroid_r(ctx(), g), "centroid");
   geom::Vec2 v;
   GEOSGeomGetX_r(ctx(), c.get(), &v.x);
   GEOSGeomGetY_r(ctx(), c.get(), &v.y);
@@ -97,7 +112,7 @@ double project(const GEOSGeometry* line, double x, double y) {
   return GEOSProject_r(ctx(), line, p.get());
 }
 geom::Vec2 interpolate(const GEOSGeometry* line, double s) {
-  Geom p(GEOSInterpolate_r(ctx(), line, s));
+  Geom p = checked(GEOSInterpolate_r(ctx(), line, s), "interpolate");
   geom::Vec2 v;
   GEOSGeomGetX_r(ctx(), p.get(), &v.x);
   GEOSGeomGetY_r(ctx(), p.get(), &v.y);
@@ -109,9 +124,9 @@ double length(const GEOSGeometry* g) {
   return l;
 }
 Geom buffer(const GEOSGeometry* g, double width, int cap_style) {
-  return Geom(GEOSBufferWithStyle_r(ctx(), g, width, 16, cap_style, GEOSBUF_JOIN_ROUND, 5.0));
+  return checked(GEOSBufferWithStyle_r(ctx(), g, width, 16, cap_style, GEOSBUF_JOIN_ROUND, 5.0), "buffer");
 }
-Geom intersection(const GEOSGeometry* a, const GEOSGeometry* b) { return Geom(GEOSIntersection_r(ctx(), a, b)); }
+Geom intersection(const GEOSGeometry* a, const GEOSGeometry* b) { return checked(GEOSIntersection_r(ctx(), a, b), "intersection"); }
 
 std::vector<geom::Vec2> exterior(const GEOSGeometry* g) {
   std::vector<geom::Vec2> out;
@@ -128,4 +143,4 @@ std::vector<geom::Vec2> exterior(const GEOSGeometry* g) {
   return out;
 }
 
-}  // namespace prix::eval::geos
+}  // namespace prix::geos

@@ -1,6 +1,8 @@
-// Thin RAII layer over the thread-safe GEOS C API (one context handle per thread). The scorer
-// uses GEOS for every predicate so that boundary semantics match shapely (which is GEOS):
-// `intersects` counts touching, `contains` excludes the boundary. Torch-free.
+// The one RAII layer over the thread-safe GEOS C API (one context handle per thread), used by
+// geometry (polygon.h), the world and the scorer alike. The scorer uses GEOS for every predicate
+// so that boundary semantics match shapely (which is GEOS): `intersects` counts touching,
+// `contains` excludes the boundary. Every failure GEOS reports becomes a prix::Error carrying
+// GEOS's message; nothing is printed. Torch-free.
 #pragma once
 #include <geos_c.h>
 
@@ -9,7 +11,7 @@
 
 #include "prix/geom/types.h"
 
-namespace prix::eval::geos {
+namespace prix::geos {
 
 // The calling thread's GEOS context (created on first use, destroyed at thread exit).
 GEOSContextHandle_t ctx();
@@ -22,6 +24,13 @@ struct PreparedDeleter {
 };
 using Geom = std::unique_ptr<GEOSGeometry, GeomDeleter>;
 using Prepared = std::unique_ptr<const GEOSPreparedGeometry, PreparedDeleter>;
+
+// Owns a GEOS result; throws prix::Error("GEOS <what> failed: <GEOS message>") for null.
+Geom checked(GEOSGeometry* g, const char* what);
+// A GEOS predicate's char result (2 = exception) as bool; throws on 2.
+bool predicate(char r, const char* what);
+// A coordinate sequence of the points (closed if `close` and open).
+GEOSCoordSequence* coord_seq(const std::vector<geom::Vec2>& pts, bool close);
 
 // Axis-aligned bounding box, used as an exact pre-filter (disjoint boxes => disjoint shapes).
 struct BBox {
@@ -55,4 +64,4 @@ Geom intersection(const GEOSGeometry* a, const GEOSGeometry* b);
 // Outer ring vertices of a polygon (for drawing).
 std::vector<geom::Vec2> exterior(const GEOSGeometry* g);
 
-}  // namespace prix::eval::geos
+}  // namespace prix::geos
