@@ -76,7 +76,19 @@ endfunction()
 # Torch-heavy targets share one precompiled header.
 set(PRIX_TORCH_PCH ${PROJECT_SOURCE_DIR}/include/prix/core/torch_pch.h)
 
-prix_area(core DEPS yaml-cpp nlohmann_json::nlohmann_json Threads::Threads)
+# The git revision is embedded at build time (checkpoints, anchors, reports and --version say
+# which code made them, wherever the binary runs): regenerated on every build, rewritten only
+# when it changes.
+set(PRIX_BUILD_INFO_CPP ${CMAKE_BINARY_DIR}/generated/build_info.cpp)
+add_custom_target(prix_git_revision
+  COMMAND ${CMAKE_COMMAND} -DSRC=${PROJECT_SOURCE_DIR} -DOUT=${PRIX_BUILD_INFO_CPP} -P ${PROJECT_SOURCE_DIR}/cmake/git_revision.cmake
+  BYPRODUCTS ${PRIX_BUILD_INFO_CPP}
+  COMMENT "git revision")
+add_library(prix_build_info STATIC ${PRIX_BUILD_INFO_CPP})
+target_include_directories(prix_build_info PUBLIC ${PROJECT_SOURCE_DIR}/include)
+add_dependencies(prix_build_info prix_git_revision)
+
+prix_area(core DEPS yaml-cpp nlohmann_json::nlohmann_json Threads::Threads prix_build_info)
 # Image decoding is core's own business: private, so its include paths do not reach every area.
 target_link_libraries(prix_core PRIVATE JPEG::JPEG opencv_core opencv_imgproc opencv_imgcodecs)
 prix_area(io DEPS prix_core PkgConfig::LIBZIP)
@@ -99,7 +111,7 @@ add_custom_command(OUTPUT ${CMAKE_BINARY_DIR}/generated/report_assets.cpp
           ${PRIX_REPORT_ASSETS}/report.js
   COMMENT "Embedding the report page template")
 target_sources(prix_report PRIVATE ${CMAKE_BINARY_DIR}/generated/report_assets.cpp)
-target_compile_definitions(prix_report PRIVATE PRIX_VERSION_STRING="0.1.0" PRIX_SOURCE_DIR_FOR_VERSION="${PROJECT_SOURCE_DIR}")
+target_compile_definitions(prix_report PRIVATE PRIX_VERSION_STRING="0.1.0")
 prix_area(train DEPS prix_model prix_data prix_eval prix_infer)
 prix_area(infer DEPS prix_model prix_data prix_viz)
 # prix_torchutil owns the one torch PCH; every torch-heavy target reuses it.

@@ -9,6 +9,7 @@
 
 #include <string>
 
+#include "prix/core/build_info.h"
 #include "prix/core/error.h"
 #include "prix/torchutil/runtime.h"
 #include "verb.h"
@@ -57,7 +58,7 @@ int main(int argc, char** argv) {
   using namespace prix::app;
   CLI::App app{"prix: the PRIX camera-only driving planner (C++/LibTorch)"};
   app.require_subcommand(1);
-  app.set_version_flag("--version", "prix 0.1.0");
+  app.set_version_flag("--version", std::string("prix 0.1.0 (git ") + prix::build_git_revision() + ")");
   auto& vs = verbs();
   std::sort(vs.begin(), vs.end(), [](const VerbInfo& a, const VerbInfo& b) { return a.name < b.name; });
   std::vector<std::pair<CLI::App*, std::function<int()>>> runs;

@@ -1,5 +1,7 @@
 #include "prix/report/report.h"
 
+#include "prix/core/build_info.h"
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -603,18 +605,8 @@ std::vector<Chart> training_charts(const std::string& run_dir, const std::string
 }
 
 std::string prix_version() {
-  std::string rev;
-  if (const char* e = std::getenv("PRIX_GIT_REVISION")) rev = e;
-#ifdef PRIX_SOURCE_DIR_FOR_VERSION
-  if (rev.empty())
-    if (FILE* p = popen("git -C \"" PRIX_SOURCE_DIR_FOR_VERSION "\" rev-parse --short HEAD 2>/dev/null", "r")) {
-      char buf[128];
-      while (fgets(buf, sizeof buf, p)) rev += buf;
-      pclose(p);
-    }
-#endif
-  while (!rev.empty() && (rev.back() == '\n' || rev.back() == '\r')) rev.pop_back();
-  return std::string(PRIX_VERSION_STRING) + (rev.empty() ? "" : " (git " + rev.substr(0, 12) + ")");
+  const std::string rev = build_git_revision();
+  return std::string(PRIX_VERSION_STRING) + (rev == "unknown" ? "" : " (git " + rev.substr(0, 12) + (rev.find("+dirty") != std::string::npos ? "+dirty" : "") + ")");
 }
 
 }  // namespace prix::report

@@ -1,5 +1,7 @@
 #include "prix/train/checkpoint.h"
 
+#include "prix/core/build_info.h"
+
 #include <ATen/CPUGeneratorImpl.h>
 #include <torch/torch.h>
 
@@ -155,16 +157,6 @@ CheckpointInfo load_checkpoint(const std::string& path, torch::nn::Module& model
   return info;
 }
 
-std::string git_revision() {
-  if (const char* e = std::getenv("PRIX_GIT_REVISION")) return e;
-  std::string out;
-  if (FILE* p = popen("git rev-parse HEAD 2>/dev/null", "r")) {
-    char buf[128];
-    while (fgets(buf, sizeof buf, p)) out += buf;
-    pclose(p);
-  }
-  while (!out.empty() && (out.back() == '\n' || out.back() == '\r')) out.pop_back();
-  return out.empty() ? "unknown" : out;
-}
+std::string git_revision() { return build_git_revision(); }
 
 }  // namespace prix::train

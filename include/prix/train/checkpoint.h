@@ -58,7 +58,7 @@ CheckpointInfo load_checkpoint(const std::string& path, torch::nn::Module& model
 // Metadata only (cheap: header of the weights file).
 CheckpointInfo read_checkpoint_info(const std::string& path);
 
-// $PRIX_GIT_REVISION, else `git rev-parse HEAD` in the working directory, else "unknown".
+// The revision the binary was built from (core/build_info.h), not the working directory's.
 std::string git_revision();
 
 }  // namespace prix::train
