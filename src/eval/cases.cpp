@@ -17,8 +17,7 @@ namespace prix::eval {
 using nlohmann::json;
 namespace {
 
-std::vector<json> load_objects(const std::string& path) {
-  std::string text = read_file(path);
+std::vector<json> objects_from_text(const std::string& text, const std::string& path) {
   std::vector<json> out;
   auto ends_with = [&](const std::string& suf) {
     return path.size() >= suf.size() && path.compare(path.size() - suf.size(), suf.size(), suf) == 0;
@@ -41,6 +40,8 @@ std::vector<json> load_objects(const std::string& path) {
   }
   return out;
 }
+
+std::vector<json> load_objects(const std::string& path) { return objects_from_text(read_file(path), path); }
 
 struct Ctx {
   const std::string& file;
@@ -427,9 +428,11 @@ std::string case_file_format(const std::string& path) {
   }
 }
 
-std::vector<NavsimCase> read_navsim_cases(const std::string& path) {
+std::vector<NavsimCase> read_navsim_cases(const std::string& path) { return navsim_cases_from_text(read_file(path), path); }
+
+std::vector<NavsimCase> navsim_cases_from_text(const std::string& text, const std::string& path) {
   std::vector<NavsimCase> out;
-  for (auto& j : load_objects(path)) {
+  for (auto& j : objects_from_text(text, path)) {
     if (!j.is_object() || j.value("format", "") != "navsim-case/1")
       throw FileError(path, "not a navsim-case/1 object");
     out.push_back(parse_navsim(j, path));

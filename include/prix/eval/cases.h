@@ -38,6 +38,8 @@ struct NuscCase {
 std::string case_file_format(const std::string& path);
 // Read all cases of a file (object, list, or .jsonl); throws prix::FileError naming the field.
 std::vector<NavsimCase> read_navsim_cases(const std::string& path);
+// The same from text already in memory (`path` names it in errors; ".jsonl" = one per line).
+std::vector<NavsimCase> navsim_cases_from_text(const std::string& text, const std::string& path);
 std::vector<NuscCase> read_nuscenes_cases(const std::string& path);
 
 }  // namespace prix::eval
