@@ -220,6 +220,8 @@ prix::app::Verb v("eval", "score agents with PDMS / EPDMS / nuScenes", [](CLI::A
           for (auto& c : read_navsim_cases(f)) nav.push_back(std::move(c));
         else if (fmt == "nuscenes-plan-case/1")
           for (auto& c : read_nuscenes_cases(f)) nus.push_back(std::move(c));
+        else  // a file named on the command line that is not a case file (a folder skips such files)
+          throw FileError(f, "not a navsim-case/1 or nuscenes-plan-case/1 file (its first object has no known \"format\")");
       }
       if (!nus.empty() && (o->metric.empty() || o->metric == "nuscenes")) {
         write_nuscenes_report(nav.empty() ? o->out : o->out + "/nuscenes", nus);

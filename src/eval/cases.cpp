@@ -418,11 +418,27 @@ NuscCase parse_nusc(const json& j, const std::string& file) {
 }
 }  // namespace
 
+namespace {
+std::string format_of(const json& j) {
+  if (!j.is_object() || !j.contains("format") || !j["format"].is_string()) return "";
+  return j["format"].get<std::string>();
+}
+// Fields the parsers read without an explicit type check (numbers where objects are, ...) throw
+// nlohmann's type errors: they become one FileError naming the file, like every other bad field.
+template <class F>
+auto parse_checked(const std::string& path, F&& f) -> decltype(f()) {
+  try {
+    return f();
+  } catch (const json::exception& e) {
+    throw FileError(path, std::string("a field has the wrong type: ") + e.what());
+  }
+}
+}  // namespace
+
 std::string case_file_format(const std::string& path) {
   try {
     auto objs = load_objects(path);
-    if (objs.empty() || !objs[0].is_object() || !objs[0].contains("format")) return "";
-    return objs[0]["format"].get<std::string>();
+    return objs.empty() ? "" : format_of(objs[0]);
   } catch (...) {
     return "";
   }
@@ -430,12 +446,12 @@ std::string case_file_format(const std::string& path) {
 
 std::vector<NavsimCase> read_navsim_cases(const std::string& path) { return navsim_cases_from_text(read_file(path), path); }
 
+
 std::vector<NavsimCase> navsim_cases_from_text(const std::string& text, const std::string& path) {
   std::vector<NavsimCase> out;
   for (auto& j : objects_from_text(text, path)) {
-    if (!j.is_object() || j.value("format", "") != "navsim-case/1")
-      throw FileError(path, "not a navsim-case/1 object");
-    out.push_back(parse_navsim(j, path));
+    if (format_of(j) != "navsim-case/1") throw FileError(path, "not a navsim-case/1 object");
+    out.push_back(parse_checked(path, [&] { return parse_navsim(j, path); }));
   }
   return out;
 }
@@ -443,9 +459,8 @@ std::vector<NavsimCase> navsim_cases_from_text(const std::string& text, const st
 std::vector<NuscCase> read_nuscenes_cases(const std::string& path) {
   std::vector<NuscCase> out;
   for (auto& j : load_objects(path)) {
-    if (!j.is_object() || j.value("format", "") != "nuscenes-plan-case/1")
-      throw FileError(path, "not a nuscenes-plan-case/1 object");
-    out.push_back(parse_nusc(j, path));
+    if (format_of(j) != "nuscenes-plan-case/1") throw FileError(path, "not a nuscenes-plan-case/1 object");
+    out.push_back(parse_checked(path, [&] { return parse_nusc(j, path); }));
   }
   return out;
 }

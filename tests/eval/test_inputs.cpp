@@ -204,3 +204,20 @@ TEST(Cli, InvalidScenesFailTheRunUnlessAllowed) {
   EXPECT_NE(summary.find("\"invalid_scenes\": 1"), std::string::npos) << summary;
   fs::remove_all(dir);
 }
+
+// Inputs the navsim_case fuzzer (fuzz/fuzz_navsim_case.cpp) and review found: a "format" that is
+// not a string, a route id that is an object. Each must be one prix::Error naming the file,
+// never nlohmann's own exception escaping (which ended `prix eval` with terminate).
+TEST(CaseFiles, WrongFieldTypesAreFileErrorsNotCrashes) {
+  const std::string dir = std::string(PRIX_FIXTURES_DIR) + "/fuzz_regressions/";
+  for (const char* f : {"case_format_object.json", "case_route_id_object.json", "case_fuzz_crash_format_type.json"}) {
+    try {
+      read_navsim_cases(dir + f);
+      ADD_FAILURE() << f << " was accepted";
+    } catch (const prix::Error& e) {
+      EXPECT_NE(std::string(e.what()).find(f), std::string::npos) << e.what();
+    } catch (const std::exception& e) {
+      ADD_FAILURE() << f << ": escaped as " << e.what();
+    }
+  }
+}
