@@ -64,6 +64,8 @@ fs.mkdirSync(W, { recursive: true });
 const prix = path.resolve(args.prix), src = path.resolve(args.source);
 // 1. golden cases through `prix eval` (no cameras: BEV only)
 run(prix, ['eval', '--cases', path.join(src, 'tests/fixtures/golden/navsim-v1.1'), '--out', path.join(W, 'cases'), '--no-progress']);
+// 1b. the v2.2 golden cases under EPDMS (sub-scores TLC/LK/HC, EC n/a)
+run(prix, ['eval', '--cases', path.join(src, 'tests/fixtures/golden/navsim-v2.2'), '--metric', 'epdms', '--out', path.join(W, 'cases22'), '--no-progress']);
 // 2. a tiny world through `prix eval` (cameras; few picture scenes so that some have none)
 run(prix, ['world', 'generate', '--config', path.join(src, 'configs/world/default.yaml'), '--scenes', '14', '--seed', '4',
   '--out', path.join(W, 'world'), '--no-progress']);
@@ -259,6 +261,7 @@ async function checkReport(browser, dir, agents, opts) {
   const browser = await puppeteer.launch({ executablePath: CHROMIUM, headless: true, args: ['--no-sandbox', '--disable-gpu'] });
   try {
     await checkReport(browser, path.join(W, 'cases'), [{ name: 'case', evalDir: path.join(W, 'cases') }], { failureBox: false });
+    await checkReport(browser, path.join(W, 'cases22'), [{ name: 'case', evalDir: path.join(W, 'cases22') }], { failureBox: false });
     await checkReport(browser, path.join(W, 'eval'), [{ name: 'constant-velocity', evalDir: path.join(W, 'eval') }],
       { cameras: true, noPictureScene: true, shotName: 'report_eval' });
     const multi = ['constant-velocity', 'expert', 'pdm-closed'].map(n => ({ name: n, evalDir: path.join(W, 'copied', 'eval', n) }));
