@@ -12,6 +12,7 @@
 
 #include "prix/core/atomic_file.h"
 #include "prix/core/error.h"
+#include "prix/geom/se2.h"
 
 namespace prix::eval {
 using nlohmann::json;
@@ -83,6 +84,17 @@ struct Ctx {
     if (!v.is_array()) fail(key, "not a list");
     std::vector<std::string> out;
     for (auto& x : v) out.push_back(x.is_string() ? x.get<std::string>() : std::to_string(x.get<long long>()));
+    return out;
+  }
+  // A list of [x, y, heading] poses (`field` names it in errors).
+  std::vector<geom::Pose2> poses(const json& v, const std::string& field) const {
+    if (!v.is_array()) fail(field, "not a list of poses");
+    std::vector<geom::Pose2> out;
+    for (auto& p : v) {
+      if (!p.is_array() || p.size() != 3 || !p[0].is_number() || !p[1].is_number() || !p[2].is_number())
+        fail(field, "each pose must be [x, y, heading]");
+      out.push_back({p[0].get<double>(), p[1].get<double>(), p[2].get<double>()});
+    }
     return out;
   }
   std::optional<double> opt_num(const json& j, const std::string& key) const {
@@ -171,18 +183,13 @@ std::vector<scene::EgoState> ego_history(const Ctx& c, const json& j, const scen
 void append_human_future(const Ctx& c, const json& h, scene::Scene& s) {
   if (!h.is_object()) c.fail("human_trajectory", "must be an object {interval_s, poses}");
   if (std::fabs(c.num_or(h, "interval_s", 0.5) - 0.5) > 1e-9) c.fail("human_trajectory.interval_s", "must be 0.5");
-  const json& poses = c.get(h, "poses");
-  if (!poses.is_array() || poses.size() < 8 || poses.size() > 10)
-    c.fail("human_trajectory.poses", "must hold 8 to 10 poses");
+  const json& list = c.get(h, "poses");
+  if (!list.is_array() || list.size() < 8 || list.size() > 10) c.fail("human_trajectory.poses", "must hold 8 to 10 poses");
   const scene::EgoState cur = s.current();
-  const double ch = std::cos(cur.rear_axle.heading), sh = std::sin(cur.rear_axle.heading);
   int k = 1;
-  for (auto& p : poses) {
-    if (!p.is_array() || p.size() != 3 || !p[0].is_number() || !p[1].is_number() || !p[2].is_number())
-      c.fail("human_trajectory.poses", "each pose must be [x, y, heading]");
-    double x = p[0].get<double>(), y = p[1].get<double>(), h_ = p[2].get<double>();
+  for (const geom::Pose2& p : c.poses(list, "human_trajectory.poses")) {
     scene::EgoState e;
-    e.rear_axle = {cur.rear_axle.x + ch * x - sh * y, cur.rear_axle.y + sh * x + ch * y, cur.rear_axle.heading + h_};
+    e.rear_axle = geom::to_global(cur.rear_axle, p);
     e.time_us = cur.time_us + static_cast<int64_t>(k++) * 500000;
     s.ego.push_back(e);
   }
@@ -254,11 +261,7 @@ void read_traffic_lights(const Ctx& c, const json& j, scene::Scene& s) {
 
 void read_trajectory(const Ctx& c, const json& t, scene::Scene& s) {
   s.trajectory_interval_s = c.num_or(t, "interval_s", 0.5);
-  for (auto& p : c.get(t, "poses")) {
-    if (!p.is_array() || p.size() != 3 || !p[0].is_number() || !p[1].is_number() || !p[2].is_number())
-      c.fail("trajectory.poses", "each pose must be [x, y, heading]");
-    s.trajectory.push_back({p[0].get<double>(), p[1].get<double>(), p[2].get<double>()});
-  }
+  s.trajectory = c.poses(c.get(t, "poses"), "trajectory.poses");
 }
 
 NavsimCase parse_navsim(const json& j, const std::string& file) {

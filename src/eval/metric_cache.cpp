@@ -78,6 +78,19 @@ double PdmPath::distance(double x, double y) const {
   return geos::distance(line.get(), p.get());
 }
 
+std::vector<geom::Pose2> discrete_path(const geom::Polyline& pl) {
+  std::vector<geom::Pose2> out(pl.size());
+  for (size_t i = 0; i < pl.size(); ++i) {
+    out[i].x = pl[i].x;
+    out[i].y = pl[i].y;
+    if (i + 1 < pl.size())
+      out[i].heading = std::atan2(pl[i + 1].y - pl[i].y, pl[i + 1].x - pl[i].x);
+    else if (i > 0)
+      out[i].heading = out[i - 1].heading;
+  }
+  return out;
+}
+
 EgoCoords ego_coords(double x, double y, double h) {
   const double d = scene::EgoVehicle::kRearAxleToCenter;
   EgoCoords e;

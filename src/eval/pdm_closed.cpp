@@ -16,19 +16,6 @@ namespace prix::eval {
 namespace {
 using scene::Scene;
 
-// Baseline path as nuPlan's discrete path: heading to the next vertex, last copies the previous.
-std::vector<geom::Pose2> discrete_path(const geom::Polyline& pl) {
-  std::vector<geom::Pose2> out(pl.size());
-  for (size_t i = 0; i < pl.size(); ++i) {
-    out[i].x = pl[i].x;
-    out[i].y = pl[i].y;
-    if (i + 1 < pl.size())
-      out[i].heading = std::atan2(pl[i + 1].y - pl[i].y, pl[i + 1].x - pl[i].x);
-    else if (i > 0)
-      out[i].heading = out[i - 1].heading;
-  }
-  return out;
-}
 
 long long id_num(const std::string& s) {
   try {

@@ -108,20 +108,16 @@ IdmPath make_path(const geom::Polyline& baseline) {
   IdmPath p;
   std::vector<double> headings;
   double acc = 0;
-  for (size_t i = 0; i < baseline.size(); ++i) {
-    double h = 0;
-    if (i + 1 < baseline.size())
-      h = std::atan2(baseline[i + 1].y - baseline[i].y, baseline[i + 1].x - baseline[i].x);
-    else if (i > 0)
-      h = headings.back();
+  const std::vector<geom::Pose2> dp = discrete_path(baseline);
+  for (size_t i = 0; i < dp.size(); ++i) {
     if (i > 0) {
-      const double inc = std::hypot(baseline[i].x - baseline[i - 1].x, baseline[i].y - baseline[i - 1].y);
+      const double inc = std::hypot(dp[i].x - dp[i - 1].x, dp[i].y - dp[i - 1].y);
       if (std::fabs(inc) <= 1e-8) continue;  // numpy isclose(inc, 0)
       acc += inc;
     }
-    p.v.push_back({baseline[i].x, baseline[i].y, h});
+    p.v.push_back(dp[i]);
     p.s.push_back(acc);
-    headings.push_back(h);
+    headings.push_back(dp[i].heading);
   }
   np_unwrap(headings);
   for (size_t i = 0; i < p.v.size(); ++i) p.v[i].heading = headings[i];

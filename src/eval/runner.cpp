@@ -318,30 +318,9 @@ std::string num(double v) {
 }
 }  // namespace
 
-namespace {
-// The per-scene sub-metrics of each scorer version, in report order.
-const std::vector<std::string>& metric_columns(bool v2) {
-  static const std::vector<std::string> v1c{"NC", "DAC", "DDC", "TTC", "EP", "C"};
-  static const std::vector<std::string> v2c{"NC", "DAC", "DDC", "TLC", "EP", "TTC", "LK", "HC", "EC"};
-  return v2 ? v2c : v1c;
-}
-double get(const MetricRow& r, const std::string& c) {
-  if (c == "NC") return r.nc;
-  if (c == "DAC") return r.dac;
-  if (c == "DDC") return r.ddc;
-  if (c == "TLC") return r.tlc;
-  if (c == "EP") return r.ep;
-  if (c == "TTC") return r.ttc;
-  if (c == "C") return r.c;
-  if (c == "LK") return r.lk;
-  if (c == "HC") return r.hc;
-  return r.ec;
-}
-}  // namespace
 
 ScoreSummary summarize(const std::vector<SceneResult>& results, ScorerVersion version) {
-  const bool v2 = version == ScorerVersion::V2_2;
-  const auto& cols = metric_columns(v2);
+  const auto& cols = metric_names(version);
   std::map<std::string, double> sum;
   std::map<std::string, int> cnt;
   double score_sum = 0;
@@ -352,7 +331,7 @@ ScoreSummary summarize(const std::vector<SceneResult>& results, ScorerVersion ve
     ++out.valid;
     score_sum += r.row.score;
     for (auto& c : cols) {
-      double v = get(r.row, c);
+      double v = metric_value(r.row, c);
       if (std::isnan(v)) continue;
       sum[c] += v;
       cnt[c]++;
@@ -374,7 +353,7 @@ void write_navsim_report(const std::string& dir, const std::vector<SceneResult>&
                          const std::map<std::string, std::string>& extra, double wall_s) {
   make_dirs(dir);
   const bool v2 = opt.version == ScorerVersion::V2_2;
-  const auto& cols = metric_columns(v2);
+  const auto& cols = metric_names(opt.version);
   const ScoreSummary sum = summarize(results, opt.version);
   const int valid = sum.valid;
   const double secs = sum.scene_cpu_s;
@@ -417,7 +396,7 @@ void write_navsim_report(const std::string& dir, const std::vector<SceneResult>&
   csv << "," << score_name << ",pdm_closed_" << score_name << ",ep_raw_m,reasons\n";
   for (auto& r : results) {
     csv << csv_escape(r.token) << "," << csv_escape(r.name) << "," << (r.valid ? 1 : 0);
-    for (auto& c : cols) csv << "," << (r.valid ? num(get(r.row, c)) : "");
+    for (auto& c : cols) csv << "," << (r.valid ? num(metric_value(r.row, c)) : "");
     csv << "," << (r.valid ? num(r.row.score) : "") << "," << (r.valid ? num(r.pdm_row.score) : "") << ","
         << (r.valid ? num(r.row.progress_raw) : "") << "," << csv_escape(r.valid ? reasons(r.row, v2) : "invalid: " + r.error)
         << "\n";

@@ -328,6 +328,26 @@ double weight_sum_v2_without_ec(const ScorerParams& P) {
 }
 }  // namespace
 
+const std::vector<std::string>& metric_names(ScorerVersion v) {
+  static const std::vector<std::string> v1{"NC", "DAC", "DDC", "TTC", "EP", "C"};
+  static const std::vector<std::string> v2{"NC", "DAC", "DDC", "TLC", "EP", "TTC", "LK", "HC", "EC"};
+  return v == ScorerVersion::V2_2 ? v2 : v1;
+}
+
+double metric_value(const MetricRow& r, const std::string& c) {
+  if (c == "NC") return r.nc;
+  if (c == "DAC") return r.dac;
+  if (c == "DDC") return r.ddc;
+  if (c == "TLC") return r.tlc;
+  if (c == "EP") return r.ep;
+  if (c == "TTC") return r.ttc;
+  if (c == "C") return r.c;
+  if (c == "LK") return r.lk;
+  if (c == "HC") return r.hc;
+  if (c == "EC") return r.ec;
+  return std::numeric_limits<double>::quiet_NaN();
+}
+
 const ScorerParams& navsim_scorer_params() {
   static const ScorerParams p;
   return p;

@@ -18,6 +18,18 @@ GEOSCoordSequence* seq(const std::vector<Vec2>& pts, bool close) { return geos::
 bool pred(char r, const char* what) { return geos::predicate(r, what); }
 }  // namespace
 
+namespace {
+// Twice the signed (shoelace) area of a ring: > 0 counter-clockwise, < 0 clockwise.
+double twice_signed_area(const Ring& r) {
+  double a = 0;
+  for (size_t i = 0; i < r.size(); ++i) {
+    const Vec2 &p = r[i], &q = r[(i + 1) % r.size()];
+    a += p.x * q.y - q.x * p.y;
+  }
+  return a;
+}
+}  // namespace
+
 bool is_empty(const Geometry& g) { return !g || GEOSisEmpty_r(ctx(), g.get()) == 1; }
 
 Geometry make_polygon(const Ring& ring) {
@@ -53,12 +65,7 @@ std::string ring_problem(const Ring& ring, bool need_ccw) {
   if (reason) GEOSFree_r(ctx(), reason);
   if (where) GEOSGeom_destroy_r(ctx(), where);
   if (!out.empty() || !need_ccw) return out;
-  double twice_area = 0;  // shoelace: > 0 for counter-clockwise
-  for (size_t i = 0; i < r.size(); ++i) {
-    const Vec2 &a = r[i], &b = r[(i + 1) % r.size()];
-    twice_area += a.x * b.y - b.x * a.y;
-  }
-  if (twice_area <= 0) return "outer ring is clockwise (map polygons are counter-clockwise)";
+  if (twice_signed_area(r) <= 0) return "outer ring is clockwise (map polygons are counter-clockwise)";
   return "";
 }
 
@@ -67,22 +74,26 @@ Ring corridor_ring(const Polyline& line, double half_width) {
   Geometry b = checked(GEOSBufferWithStyle_r(ctx(), l.get(), half_width, 8, GEOSBUF_CAP_FLAT, GEOSBUF_JOIN_ROUND, 5.0), "corridor");
   auto rings = exterior_rings(b);
   if (rings.empty()) throw Error("corridor of a degenerate line");
-  size_t best = 0;
-  for (size_t i = 1; i < rings.size(); ++i)
-    if (ring_area(rings[i]) > ring_area(rings[best])) best = i;
-  Ring r = rings[best];
+  Ring r = largest_ring(rings);
   make_ccw(r);
   return r;
 }
 
 void make_ccw(Ring& ring) {
-  double twice_area = 0;
-  for (size_t i = 0; i < ring.size(); ++i) {
-    const Vec2 &a = ring[i], &b = ring[(i + 1) % ring.size()];
-    twice_area += a.x * b.y - b.x * a.y;
-  }
-  if (twice_area < 0) std::reverse(ring.begin(), ring.end());
+  if (twice_signed_area(ring) < 0) std::reverse(ring.begin(), ring.end());
 }
+
+Ring largest_ring(const std::vector<Ring>& rings) {
+  size_t best = 0;
+  double best_area = -1;
+  for (size_t i = 0; i < rings.size(); ++i) {
+    const double a = ring_area(rings[i]);
+    if (a > best_area) best_area = a, best = i;  // first of equals
+  }
+  return rings.empty() ? Ring{} : rings[best];
+}
+
+Ring union_outline(const std::vector<Ring>& parts) { return largest_ring(exterior_rings(union_all(parts))); }
 
 Geometry make_point(const Vec2& p) { return checked(GEOSGeom_createPointFromXY_r(ctx(), p.x, p.y), "point"); }
 Geometry make_box(double x0, double y0, double x1, double y1) {

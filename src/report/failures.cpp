@@ -10,26 +10,6 @@ namespace prix::report {
 using eval::MetricRow;
 using eval::ScorerVersion;
 
-const std::vector<std::string>& metric_names(ScorerVersion v) {
-  static const std::vector<std::string> v1{"NC", "DAC", "DDC", "TTC", "EP", "C"};
-  static const std::vector<std::string> v2{"NC", "DAC", "DDC", "TLC", "EP", "TTC", "LK", "HC", "EC"};
-  return v == ScorerVersion::V2_2 ? v2 : v1;
-}
-
-double metric_value(const MetricRow& r, const std::string& c) {
-  if (c == "NC") return r.nc;
-  if (c == "DAC") return r.dac;
-  if (c == "DDC") return r.ddc;
-  if (c == "TLC") return r.tlc;
-  if (c == "EP") return r.ep;
-  if (c == "TTC") return r.ttc;
-  if (c == "C") return r.c;
-  if (c == "LK") return r.lk;
-  if (c == "HC") return r.hc;
-  if (c == "EC") return r.ec;
-  return std::nan("");
-}
-
 namespace {
 const char* kCorner[5] = {"front-left", "rear-left", "rear-right", "front-right", "centre"};
 const char* kComfort[6] = {"longitudinal acceleration", "lateral acceleration", "jerk", "longitudinal jerk",

@@ -363,14 +363,7 @@ void add_roadblock_connectors(Net& net, const Junction& j, const std::map<std::p
           lc.roadblock_connector_id = rbc.id;
           polys.push_back(lc.polygon);
         }
-    auto rings = geom::exterior_rings(geom::union_all(polys));
-    size_t best = 0;
-    double ba = -1;
-    for (size_t i = 0; i < rings.size(); ++i) {
-      double ar = geom::ring_area(rings[i]);
-      if (ar > ba) ba = ar, best = i;
-    }
-    if (!rings.empty()) rbc.polygon = rings[best];
+    rbc.polygon = geom::union_outline(polys);
     m.roadblock_connectors.push_back(std::move(rbc));
   }
 }

@@ -729,12 +729,9 @@ void repair_snapped_polygons(scene::Map& m) {
     std::vector<geom::Ring> parts;
     for (auto& id : r.lane_connector_ids)
       if (auto* lc = m.find_connector(id)) parts.push_back(lc->polygon);
-    auto rings = geom::exterior_rings(geom::union_all(parts));
-    if (rings.empty()) continue;
-    size_t best = 0;
-    for (size_t i = 1; i < rings.size(); ++i)
-      if (geom::ring_area(rings[i]) > geom::ring_area(rings[best])) best = i;
-    r.polygon = rings[best];
+    geom::Ring outline = geom::union_outline(parts);
+    if (outline.empty()) continue;
+    r.polygon = std::move(outline);
     quantize(r.polygon);
   }
 }

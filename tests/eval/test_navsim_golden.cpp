@@ -5,6 +5,7 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 
+#include "golden_support.h"
 #include "prix/eval/cases.h"
 #include "prix/eval/navsim_eval.h"
 
@@ -13,30 +14,10 @@ using namespace prix::eval;
 using nlohmann::json;
 
 namespace {
-std::string golden_dir() { return std::string(PRIX_FIXTURES_DIR) + "/golden/navsim-v1.1"; }
+std::string golden_dir() { return golden::dir_of("navsim-v1.1"); }
 
-std::map<std::string, json> load_expected() {
-  std::map<std::string, json> out;
-  std::ifstream f(golden_dir() + "/expected.jsonl");
-  std::string line;
-  while (std::getline(f, line))
-    if (!line.empty()) {
-      json j = json::parse(line);
-      out[j["case"].get<std::string>()] = j;
-    }
-  return out;
-}
-
-std::vector<std::string> case_files() {
-  // Called while tests are registered: a missing folder must not abort the whole binary
-  // (CasesArePresent below fails instead).
-  std::vector<std::string> v;
-  std::error_code ec;
-  for (auto& e : fs::directory_iterator(golden_dir(), ec))
-    if (e.path().extension() == ".json") v.push_back(e.path().string());
-  std::sort(v.begin(), v.end());
-  return v;
-}
+std::map<std::string, json> load_expected() { return golden::load_expected(golden_dir()); }
+std::vector<std::string> case_files() { return golden::case_files(golden_dir()); }
 
 double max_state_diff(const json& exp, const States& got, int fields) {
   double m = 0;

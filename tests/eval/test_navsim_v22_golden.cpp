@@ -8,6 +8,7 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 
+#include "golden_support.h"
 #include "prix/eval/cases.h"
 #include "prix/eval/navsim_eval.h"
 #include "prix/eval/runner.h"
@@ -17,28 +18,9 @@ using namespace prix::eval;
 using nlohmann::json;
 
 namespace {
-std::string dir_of(const char* v) { return std::string(PRIX_FIXTURES_DIR) + "/golden/" + v; }
-
-std::map<std::string, json> load_expected(const std::string& dir) {
-  std::map<std::string, json> out;
-  std::ifstream f(dir + "/expected.jsonl");
-  std::string line;
-  while (std::getline(f, line))
-    if (!line.empty()) {
-      json j = json::parse(line);
-      out[j["case"].get<std::string>()] = j;
-    }
-  return out;
-}
-
-std::vector<std::string> case_files() {
-  std::vector<std::string> v;
-  std::error_code ec;
-  for (auto& e : fs::directory_iterator(dir_of("navsim-v2.2"), ec))
-    if (e.path().extension() == ".json") v.push_back(e.path().string());
-  std::sort(v.begin(), v.end());
-  return v;
-}
+using golden::dir_of;
+using golden::load_expected;
+std::vector<std::string> case_files() { return golden::case_files(dir_of("navsim-v2.2")); }
 }  // namespace
 
 class NavsimV22Golden : public ::testing::TestWithParam<std::string> {};

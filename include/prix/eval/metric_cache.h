@@ -64,6 +64,10 @@ struct Observation {
   int num_steps() const { return static_cast<int>(step_to_map.size()); }
 };
 
+// A lane baseline as nuPlan's discrete path: heading to the next vertex, the last vertex copies
+// the previous one's (PDM-Closed's centreline, the reactive agents' paths).
+std::vector<geom::Pose2> discrete_path(const geom::Polyline& baseline);
+
 // PDMPath: discrete (x, y, heading) path with cumulative vertex distance as progress.
 struct PdmPath {
   std::vector<geom::Pose2> states;  // headings numpy-unwrapped

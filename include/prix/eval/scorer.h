@@ -68,6 +68,11 @@ struct ScoringContext {
   const std::vector<SimState>* past = nullptr;  // v2 HC history (null -> HC = 1)
 };
 
+// Sub-score names of a scorer version in report order (scenes.csv, summary.json, report.html)
+// and a row's value by name (NaN for a name the row does not have).
+const std::vector<std::string>& metric_names(ScorerVersion version);
+double metric_value(const MetricRow& row, const std::string& name);
+
 // Last simulation step TTC looks at: 40 (v1), 31 (v2).
 inline int ttc_last_step(ScorerVersion v) { return v == ScorerVersion::V2_2 ? 31 : 40; }
 

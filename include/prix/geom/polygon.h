@@ -60,6 +60,11 @@ std::string ring_problem(const Ring& ring, bool need_ccw);
 // The corridor of a polyline: buffered by half_width with flat caps and round joins; always a
 // valid polygon, unlike joined offset curves on a bend tighter than half_width.
 Ring corridor_ring(const Polyline& line, double half_width);
+// The ring of largest area (the first of equals); empty for no rings.
+Ring largest_ring(const std::vector<Ring>& rings);
+// The largest outer ring of the union of the parts (how a roadblock connector's polygon is made
+// from its lane connectors').
+Ring union_outline(const std::vector<Ring>& parts);
 // The ring reversed if it is clockwise (shoelace area < 0), so map polygons are counter-clockwise.
 void make_ccw(Ring& ring);
 

@@ -92,9 +92,9 @@ struct Failure {
 std::vector<Failure> failures(const eval::MetricRow& row, eval::ScorerVersion version, const eval::SceneScorer* scorer,
                               const eval::States* simulated);
 
-// Sub-score names of a scorer version in report order (as scenes.csv) and their values.
-const std::vector<std::string>& metric_names(eval::ScorerVersion version);
-double metric_value(const eval::MetricRow& row, const std::string& name);
+// Sub-score names and values: eval::metric_names / eval::metric_value (scorer.h).
+using eval::metric_names;
+using eval::metric_value;
 
 // Training curves of a run folder (metrics.csv: losses against step; validation.csv: PDMS and
 // sub-scores against epoch, 0-100). Missing files give no chart.
