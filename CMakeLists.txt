@@ -47,6 +47,7 @@ find_package(yaml-cpp REQUIRED)
 find_package(nlohmann_json REQUIRED)
 find_package(CLI11 QUIET)
 find_package(SQLite3 REQUIRED)
+find_package(PROJ REQUIRED CONFIG)  # nuPlan GeoPackage maps: layer CRS -> the map's UTM frame
 find_package(Threads REQUIRED)
 find_package(OpenSSL REQUIRED COMPONENTS Crypto)  # SHA-1 of golden-case names (NAVSIM-style tokens)
 find_package(JPEG REQUIRED)  # strict JPEG decoding (core/image_io): libjpeg-turbo, as OpenCV uses
@@ -94,11 +95,11 @@ target_link_libraries(prix_core PRIVATE JPEG::JPEG opencv_core opencv_imgproc op
 prix_area(io DEPS prix_core PkgConfig::LIBZIP)
 prix_area(torchutil DEPS prix_core ${TORCH_LIBRARIES} ${CMAKE_DL_LIBS})
 prix_area(geom DEPS prix_core GEOS::geos_c)
-prix_area(scene DEPS prix_geom)
+prix_area(scene DEPS prix_geom prix_io SQLite::SQLite3 PROJ::proj)
 prix_area(world DEPS prix_scene opencv_core opencv_imgproc opencv_imgcodecs)
 prix_area(data DEPS prix_scene prix_torchutil opencv_core opencv_imgproc opencv_imgcodecs SQLite::SQLite3)
 prix_area(model DEPS prix_torchutil prix_io)
-prix_area(eval DEPS prix_scene prix_world opencv_core opencv_imgproc opencv_imgcodecs)
+prix_area(eval DEPS prix_scene prix_world prix_io opencv_core opencv_imgproc opencv_imgcodecs)
 target_link_libraries(prix_eval PRIVATE OpenSSL::Crypto)
 prix_area(viz DEPS prix_scene opencv_core opencv_imgproc opencv_imgcodecs)
 # The HTML report (torch-free): its page template is compiled in from src/report/assets.
@@ -138,6 +139,12 @@ if(PRIX_BUILD_TESTS)
   enable_testing()
   find_package(GTest REQUIRED)
   include(GoogleTest)
+  # Fixture scripts (tests/fixtures/*.py) need Debian's python3 with NumPy, Pillow and pyproj
+  # (scripts/setup.sh installs them); prefer it over any python3 earlier on PATH.
+  find_program(PRIX_FIXTURE_PYTHON python3 PATHS /usr/bin NO_DEFAULT_PATH)
+  if(NOT PRIX_FIXTURE_PYTHON)
+    find_program(PRIX_FIXTURE_PYTHON python3 REQUIRED)
+  endif()
   # One GoogleTest executable per area: tests/<area>/test_*.cpp -> test_<area>.
   function(prix_area_tests area)
     file(GLOB _t CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/tests/${area}/test_*.cpp)
@@ -147,7 +154,7 @@ if(PRIX_BUILD_TESTS)
       target_compile_options(test_${area} PRIVATE ${PRIX_WARNINGS})
       target_compile_definitions(test_${area} PRIVATE
         PRIX_SOURCE_DIR="${PROJECT_SOURCE_DIR}" PRIX_FIXTURES_DIR="${PROJECT_SOURCE_DIR}/tests/fixtures"
-        PRIX_BINARY="$<TARGET_FILE:prix>")
+        PRIX_BINARY="$<TARGET_FILE:prix>" PRIX_BUILD_DIR="${CMAKE_BINARY_DIR}" PRIX_PYTHON="${PRIX_FIXTURE_PYTHON}")
       add_dependencies(test_${area} prix)
       gtest_discover_tests(test_${area} DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 1200)
     endif()

@@ -4,6 +4,7 @@
 
 #include "prix/core/error.h"
 #include "prix/scene/dataset_folder.h"
+#include "prix/scene/navsim.h"
 #include "prix/scene/nuscenes.h"
 
 namespace prix::data {
@@ -37,8 +38,8 @@ scene::SceneSourcePtr open_scene_source(const std::string& spec) {
     return std::make_shared<scene::FolderSource>(rest);
   }
   if (kind == "nuscenes") return scene::open_nuscenes(rest);
-  throw Error("--data " + spec + ": the " + kind +
-              ": source is not implemented yet; convert the data into a prix dataset folder and use world:DIR");
+  if (kind == "navsim") return std::make_shared<scene::NavsimSource>(scene::parse_navsim_spec(rest));
+  throw Error("--data " + spec + ": unknown source kind " + kind);
 }
 
 }  // namespace prix::data

@@ -36,7 +36,9 @@ Scene load_scene(const std::string& dir, const std::string& token, bool load_ima
   Scene s = scene_from_json(read_file(path), path);
   for (auto& c : s.cameras) {
     if (c.image_path.empty()) continue;
-    c.image_path = sd + "/" + c.image_path;
+    // Relative to the scene folder, or absolute (`prix convert navsim` references the sensor
+    // blobs where they are instead of copying them).
+    if (c.image_path[0] != '/') c.image_path = sd + "/" + c.image_path;
     if (!load_images) continue;
     RgbImage img = read_image_rgb(c.image_path);  // strict: a corrupt JPEG is an error, never half-grey
     if (img.width != c.width || img.height != c.height)

@@ -2,7 +2,9 @@
 //
 //   world:DIR     a prix dataset folder (docs/dataset-format.md): the synthetic world, or data
 //                 converted into that format. A bare DIR means the same.
-//   navsim:...    NAVSIM / OpenScene logs + nuPlan maps (not implemented yet: an error says so)
+//   navsim:[ROOT][,split=NAME][,filter=FILE.yaml][,maps=DIR][,logs=DIR][,blobs=DIR]
+//                 NAVSIM / OpenScene log pickles + camera blobs + nuPlan maps (scene/navsim.h);
+//                 ROOT defaults to $OPENSCENE_DATA_ROOT, maps to $NUPLAN_MAPS_ROOT
 //   nuscenes:ROOT[,version=v1.0-trainval|v1.0-mini]   nuScenes tables + keyframe images
 //                 (scene/nuscenes.h); version defaults to v1.0-trainval
 #pragma once
