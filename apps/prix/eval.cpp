@@ -4,6 +4,7 @@
 #include <filesystem>
 #include <map>
 #include <memory>
+#include <mutex>
 
 #include <nlohmann/json.hpp>
 
@@ -11,6 +12,7 @@
 #include "prix/core/error.h"
 #include "prix/data/source_spec.h"
 #include "prix/eval/cases.h"
+#include "prix/eval/navsim_submission.h"
 #include "prix/eval/nuscenes_scene.h"
 #include "prix/eval/runner.h"
 #include "prix/report/report.h"
@@ -30,7 +32,27 @@ struct Opts {
   bool no_progress = false;
   bool oracle_mode = false;
   bool allow_invalid = false;
+  std::string submission, submission_format;
+  SubmissionMeta meta;
 };
+
+// An agent that needs only the scene (not the scorer), so it can also plan scenes the scorer
+// refuses (a test split without a logged future) for the submission. Null for pdm-closed.
+using ScenePlan = std::function<std::vector<geom::Pose2>(const scene::Scene&)>;
+
+ScenePlan scene_plan(const std::string& name) {
+  if (name == "expert") return [](const scene::Scene& s) { return expert_trajectory(s); };
+  if (name == "constant-velocity") return [](const scene::Scene& s) { return constant_velocity_trajectory(s); };
+  if (name == "pdm-closed") return nullptr;
+  if (!fs::exists(name))
+    throw Error("unknown agent '" + name + "': use case, expert, constant-velocity, pdm-closed or an existing trajectories file");
+  auto trajs = std::make_shared<std::map<std::string, std::vector<geom::Pose2>>>(read_trajectories_file(name));
+  return [trajs, name](const scene::Scene& s) {
+    auto it = trajs->find(s.token);
+    if (it == trajs->end()) throw Error(name + ": no trajectory for scene " + s.token);
+    return it->second;
+  };
+}
 
 AgentFn make_agent(const std::string& name, bool cases_mode) {
   if (name.empty() || name == "case") {
@@ -40,18 +62,78 @@ AgentFn make_agent(const std::string& name, bool cases_mode) {
       return s.trajectory;
     };
   }
-  if (name == "expert") return [](const scene::Scene& s, const SceneScorer&) { return expert_trajectory(s); };
-  if (name == "constant-velocity")
-    return [](const scene::Scene& s, const SceneScorer&) { return constant_velocity_trajectory(s); };
   if (name == "pdm-closed") return [](const scene::Scene&, const SceneScorer& sc) { return pdm_closed_trajectory(sc); };
-  if (!fs::exists(name))
-    throw Error("unknown agent '" + name + "': use case, expert, constant-velocity, pdm-closed or an existing trajectories file");
-  auto trajs = std::make_shared<std::map<std::string, std::vector<geom::Pose2>>>(read_trajectories_file(name));
-  return [trajs, name](const scene::Scene& s, const SceneScorer&) {
-    auto it = trajs->find(s.token);
-    if (it == trajs->end()) throw Error(name + ": no trajectory for scene " + s.token);
-    return it->second;
+  ScenePlan plan = scene_plan(name);
+  return [plan](const scene::Scene& s, const SceneScorer&) { return plan(s); };
+}
+
+// What the agent planned per scene token, for --submission.
+struct Planned {
+  std::mutex m;
+  std::map<std::string, std::vector<geom::Pose2>> by_token;
+};
+
+// EPDMS also plans each scene's previous frame (for EC), right after the scene itself and on the
+// same worker thread: that plan belongs to another moment and must not stand for the scene.
+thread_local const scene::Scene* t_previous_frame = nullptr;
+
+AgentFn recording(AgentFn agent, std::shared_ptr<Planned> rec) {
+  return [agent = std::move(agent), rec = std::move(rec)](const scene::Scene& s, const SceneScorer& sc) {
+    const bool previous = &s == t_previous_frame;
+    t_previous_frame = previous ? nullptr : s.previous_frame.get();
+    auto traj = agent(s, sc);
+    if (!previous) {
+      std::lock_guard<std::mutex> lock(rec->m);
+      rec->by_token[s.token] = traj;
+    }
+    return traj;
   };
+}
+
+// --submission: every scene of the split the agent planned (scored or not: a leaderboard split has
+// no logged future to score against), as NAVSIM's run_create_submission_pickle.py would write it.
+void write_submission(const Opts& o, SubmissionFormat format, const std::vector<std::string>& ids,
+                      const std::vector<SceneResult>& res, Planned& planned, const ScenePlan& plan,
+                      const scene::SceneSource& source) {
+  NavsimSubmission sub;
+  sub.meta = o.meta;
+  sub.format = format;
+  size_t missing = 0;
+  std::string first_missing;
+  for (size_t i = 0; i < ids.size(); ++i) {
+    const std::string& token = ids[i];
+    std::vector<geom::Pose2> traj;
+    std::string why;
+    auto it = planned.by_token.find(token);
+    if (it != planned.by_token.end()) {
+      traj = it->second;
+    } else if (plan) {
+      try {
+        traj = plan(source.load(token, false));
+      } catch (const std::exception& e) {
+        why = e.what();
+      }
+    } else {
+      why = res[i].error.empty() ? "not planned" : res[i].error;
+    }
+    if (why.empty() && traj.size() != 8) why = "trajectory has " + std::to_string(traj.size()) + " poses, NAVSIM needs 8";
+    if (!why.empty()) {
+      if (!missing++) first_missing = token + ": " + why;
+      continue;
+    }
+    // NAVSIM's second stage holds the synthetic scenes; v1 has only one stage.
+    auto& stage = format == SubmissionFormat::NavsimV2 && res[i].synthetic ? sub.second_stage : sub.first_stage;
+    stage[token] = std::move(traj);
+  }
+  write_navsim_submission(o.submission, sub);
+  if (format == SubmissionFormat::NavsimV1)
+    std::printf("submission: %zu scenes (%s) -> %s\n", sub.first_stage.size(), submission_format_name(format), o.submission.c_str());
+  else
+    std::printf("submission: %zu first-stage + %zu second-stage scenes (%s) -> %s\n", sub.first_stage.size(), sub.second_stage.size(),
+                submission_format_name(format), o.submission.c_str());
+  if (missing)
+    std::fprintf(stderr, "prix eval: submission: %zu of %zu scene(s) have no trajectory and are left out; first: %s\n", missing,
+                 ids.size(), first_missing.c_str());
 }
 
 // Invalid scenes are left out of the means (never scored as zero) and listed in scenes.csv with
@@ -180,6 +262,16 @@ prix::app::Verb v("eval", "score agents with PDMS / EPDMS / nuScenes", [](CLI::A
   sub.add_flag("--oracle-mode", o->oracle_mode,
                "diagnostic for checkpoint agents: plan with the mode nearest to the expert instead of the top-scoring one "
                "(bounds what a perfect mode classifier would score)");
+  sub.add_option("--submission", o->submission,
+                 "also write NAVSIM's leaderboard submission pickle (every planned scene of the split; with --data)");
+  sub.add_option("--submission-format", o->submission_format,
+                 "navsim-v1 (\"predictions\", PDMS leaderboard) | navsim-v2 (first/second-stage predictions, EPDMS); "
+                 "default: navsim-v2 with --metric epdms, else navsim-v1");
+  sub.add_option("--team-name", o->meta.team_name, "submission: team name (default empty; the leaderboard wants it set)");
+  sub.add_option("--authors", o->meta.authors, "submission: authors (default empty)");
+  sub.add_option("--email", o->meta.email, "submission: contact e-mail (default empty)");
+  sub.add_option("--institution", o->meta.institution, "submission: institution (default empty)");
+  sub.add_option("--country", o->meta.country, "submission: country / region (default empty)");
   sub.add_option("--bench", o->bench, "also score N perturbed copies of every trajectory and report trajectories/s/core")
       ->check(CLI::Range(0, 10000000));
   return std::function<int()>([o]() -> int {
@@ -198,6 +290,28 @@ prix::app::Verb v("eval", "score agents with PDMS / EPDMS / nuScenes", [](CLI::A
     if (o->traffic == "reactive" && opt.version != ScorerVersion::V2_2)
       throw Error("--traffic reactive needs --metric epdms (NAVSIM v1.1 PDMS replays the log)");
     opt.traffic = o->traffic == "reactive" ? Traffic::Reactive : Traffic::NonReactive;
+    SubmissionFormat sub_format = opt.version == ScorerVersion::V2_2 ? SubmissionFormat::NavsimV2 : SubmissionFormat::NavsimV1;
+    if (!o->submission_format.empty()) sub_format = parse_submission_format(o->submission_format);
+    if (!o->submission.empty()) {
+      if (o->data.empty() || o->metric == "nuscenes")
+        throw Error("--submission writes NAVSIM's leaderboard file: it needs --data and --metric pdms or epdms");
+      if (o->agent.empty() || o->agent == "case") throw Error("--submission needs --agent");
+      NavsimSubmission probe;  // bad metadata (not UTF-8) fails here, before any work
+      probe.meta = o->meta;
+      navsim_submission_pickle(probe);
+      std::vector<std::string> unset;
+      for (auto& [name, v] : {std::pair<const char*, const std::string*>{"--team-name", &o->meta.team_name},
+                              {"--authors", &o->meta.authors}, {"--email", &o->meta.email},
+                              {"--institution", &o->meta.institution}, {"--country", &o->meta.country}})
+        if (v->empty()) unset.push_back(name);
+      if (!unset.empty()) {
+        std::string l;
+        for (auto& u : unset) l += (l.empty() ? "" : ", ") + u;
+        std::fprintf(stderr, "prix eval: submission: %s not set (empty in the file; the leaderboard asks for them)\n", l.c_str());
+      }
+    } else if (!o->submission_format.empty()) {
+      throw Error("--submission-format needs --submission FILE");
+    }
     auto t0 = std::chrono::steady_clock::now();
     if (!o->cases.empty()) {
       std::vector<std::string> files;
@@ -251,19 +365,26 @@ prix::app::Verb v("eval", "score agents with PDMS / EPDMS / nuScenes", [](CLI::A
     if (o->metric == "nuscenes") return eval_nuscenes_data(*o);
     const auto source = data::open_scene_source(o->data);
     AgentFn agent;
+    ScenePlan plan;
     if (o->agent.rfind("checkpoint:", 0) == 0) {
       // A trained model: plan every scene of the split first (batched), then score.
       auto trajs = std::make_shared<std::map<std::string, std::vector<geom::Pose2>>>(
           app::checkpoint_trajectories(o->agent.substr(11), source, o->split, o->threads, !o->no_progress,
                                         o->oracle_mode));
-      agent = [trajs](const scene::Scene& s, const SceneScorer&) {
+      plan = [trajs](const scene::Scene& s) {
         auto it = trajs->find(s.token);
         if (it == trajs->end()) throw Error("checkpoint agent: no trajectory for scene " + s.token);
         return it->second;
       };
-    } else {
+      agent = [plan](const scene::Scene& s, const SceneScorer&) { return plan(s); };
+    } else if (o->agent.empty() || o->agent == "case" || o->agent == "pdm-closed") {
       agent = make_agent(o->agent, false);
+    } else {
+      plan = scene_plan(o->agent);
+      agent = [plan](const scene::Scene& s, const SceneScorer&) { return plan(s); };
     }
+    auto planned = std::make_shared<Planned>();
+    if (!o->submission.empty()) agent = recording(agent, planned);
     const auto ids = source->tokens(o->split);
     std::vector<report::SceneInfo> info(ids.size());
     auto res = score_scenes(ids.size(), [&](size_t i) {
@@ -272,7 +393,9 @@ prix::app::Verb v("eval", "score agents with PDMS / EPDMS / nuScenes", [](CLI::A
           return s;
         }, agent, opt, [&](size_t i) { return ids[i]; });
     double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    write_navsim_report(o->out, res, opt, {{"data", source->name()}, {"split", o->split}, {"agent", o->agent}}, wall);
+    std::map<std::string, std::string> extra = {{"data", source->name()}, {"split", o->split}, {"agent", o->agent}};
+    if (!o->submission.empty()) extra["submission"] = o->submission;
+    write_navsim_report(o->out, res, opt, extra, wall);
     write_report(*o, res, agent, opt.version,
                  {{"dataset", source->name()}, {"split", o->split}, {"agent", o->agent},
                   {"seed", std::to_string(o->report.seed) + " (picture sample)"}},
@@ -283,6 +406,7 @@ prix::app::Verb v("eval", "score agents with PDMS / EPDMS / nuScenes", [](CLI::A
       if (r.valid) s += r.row.score, ++n;
     std::printf("%d/%zu valid scenes, mean score %.4f (%.2f on 0-100) -> %s\n", n, res.size(), n ? s / n : 0.0,
                 n ? 100 * s / n : 0.0, o->out.c_str());
+    if (!o->submission.empty()) write_submission(*o, sub_format, ids, res, *planned, plan, *source);
     return report_invalid(res, o->allow_invalid);
   });
 });
