@@ -17,7 +17,7 @@ struct Opts {
 
 prix::app::Verb v("anchors", "make trajectory anchors (k-means of training trajectories)", [](CLI::App& sub) {
   auto o = std::make_shared<Opts>();
-  sub.add_option("--data", o->data, "scene source: world:DIR or a dataset folder")->required();
+  sub.add_option("--data", o->data, "scene source: world:DIR (or a dataset folder), navsim:ROOT[,split=,filter=,maps=] or nuscenes:ROOT[,version=]")->required();
   sub.add_option("--split", o->split, "split to read")->capture_default_str();
   sub.add_option("--k", o->k, "number of anchors")->capture_default_str()->check(CLI::Range(1, 100000));
   sub.add_option("--seed", o->seed, "k-means seed")->capture_default_str();

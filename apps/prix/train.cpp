@@ -11,7 +11,7 @@ prix::app::Verb v("train", "train a model on a dataset (checkpoints, metrics, va
   auto seed = std::make_shared<uint64_t>(0);
   sub.add_option("--model", o->model_config, "model config YAML or preset name")->required();
   sub.add_option("--train", o->train_config, "training recipe YAML (configs/train/*.yaml)")->required();
-  sub.add_option("--data", o->data, "scene source: world:DIR or a dataset folder (prix world generate)")->required();
+  sub.add_option("--data", o->data, "scene source: world:DIR (or a dataset folder), navsim:ROOT[,split=,filter=,maps=] or nuscenes:ROOT[,version=]")->required();
   sub.add_option("--out", o->out_dir, "run directory")->required();
   sub.add_flag("--resume", o->resume, "continue from the run's latest checkpoint (bit-exact on CPU)");
   sub.add_flag("--force", o->force, "with --resume: accept a recipe/model config that differs from the run's (recorded)");
