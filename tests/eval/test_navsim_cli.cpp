@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <set>
 #include <sstream>
 
 #include "../common/navsim_fixture.h"
@@ -72,6 +73,42 @@ TEST(NavsimCli, EvalExpertAndConstantVelocity) {
     }
     EXPECT_TRUE(fs::exists(dir + "/report.html"));
   }
+}
+
+// EPDMS v2.2 over a log split: EC pairs each scene with the scene of the same log 0.5 s earlier
+// (frame_interval 1), so exactly the first scene of each log has no EC (n/a, empty cell).
+TEST(NavsimCli, EpdmsPairsConsecutiveTokensForEc) {
+  const std::string dir = work("epdms");
+  auto r = run_command(prix() + " eval --data '" + source("all_interval1") + "' --split all_interval1 --agent constant-velocity" +
+                       " --metric epdms --out " + dir + " --no-progress --no-report --worst 0");
+  ASSERT_EQ(r.code, 0) << r.out;
+  std::ifstream in(dir + "/scenes.csv");
+  std::string header, line;
+  std::getline(in, header);
+  std::vector<std::string> cols;
+  {
+    std::stringstream ss(header);
+    std::string c;
+    while (std::getline(ss, c, ',')) cols.push_back(c);
+  }
+  const size_t ec = std::find(cols.begin(), cols.end(), "EC") - cols.begin();
+  ASSERT_LT(ec, cols.size()) << header;
+  std::set<std::string> first_of_log;
+  // all_interval1 lists log A's 27 scenes (current frames 3-29), then log B's (frames 5-29).
+  for (int first : {0, 27}) first_of_log.insert(expected()["filters"]["all_interval1"][first].get<std::string>());
+  int na = 0, scored = 0;
+  while (std::getline(in, line)) {
+    std::vector<std::string> f;
+    std::stringstream ss(line);
+    std::string c;
+    while (std::getline(ss, c, ',')) f.push_back(c);
+    std::string tok = f[0].substr(1, f[0].size() - 2);
+    const bool empty = f.at(ec).empty();
+    EXPECT_EQ(empty, first_of_log.count(tok) == 1) << tok << ": " << line;
+    (empty ? na : scored)++;
+  }
+  EXPECT_EQ(na, 2);
+  EXPECT_EQ(scored, 50);
 }
 
 TEST(NavsimCli, ConvertedFolderScoresTheSame) {
