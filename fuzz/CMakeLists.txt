@@ -14,6 +14,12 @@ add_executable(fuzz_jpeg fuzz_jpeg.cpp)
 add_executable(fuzz_navsim_case fuzz_navsim_case.cpp)
 target_link_libraries(fuzz_navsim_case PRIVATE prix_eval)
 target_link_libraries(fuzz_jpeg PRIVATE prix_core)
-foreach(t scene_json world_config jpeg navsim_case)
+# NAVSIM / OpenScene logs and nuPlan GeoPackage geometry blobs (the blob decoder's header is
+# internal to src/scene, see src/scene/gpkg_geometry.h).
+add_executable(fuzz_navsim_log fuzz_navsim_log.cpp)
+target_link_libraries(fuzz_navsim_log PRIVATE prix_scene)
+add_executable(fuzz_gpkg_geometry fuzz_gpkg_geometry.cpp)
+target_link_libraries(fuzz_gpkg_geometry PRIVATE prix_scene)
+foreach(t scene_json world_config jpeg navsim_case navsim_log gpkg_geometry)
   target_link_options(fuzz_${t} PRIVATE -fsanitize=fuzzer,address,undefined)
 endforeach()

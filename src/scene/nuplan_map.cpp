@@ -20,6 +20,7 @@
 #include "prix/core/error.h"
 #include "prix/geom/geos.h"
 #include "prix/geom/polygon.h"
+#include "gpkg_geometry.h"
 
 namespace prix::scene {
 namespace {
@@ -30,10 +31,7 @@ using geom::Vec2;
 // Decoded by hand rather than by GEOS's WKB reader: every count is checked against the bytes
 // left before anything is allocated (GEOS 3.11 sizes its sequences from the declared count), and
 // the coordinates are needed as plain arrays for PROJ anyway.
-struct Decoded {
-  std::vector<std::vector<std::vector<Vec2>>> polygons;  // polygon -> rings (exterior first)
-  std::vector<std::vector<Vec2>> lines;
-};
+using Decoded = detail::GpkgGeometry;
 
 class WkbReader {
  public:
@@ -125,9 +123,11 @@ class WkbReader {
   size_t n_, i_ = 0;
 };
 
+}  // namespace
+
 // GeoPackage binary: "GP", version, flags (bit 0 byte order, bits 1-3 envelope kind, bit 4
 // empty), srs_id, envelope, then standard WKB.
-Decoded decode_gpkg(const uint8_t* p, size_t n) {
+detail::GpkgGeometry detail::decode_gpkg(const uint8_t* p, size_t n) {
   if (n < 8 || p[0] != 'G' || p[1] != 'P') throw Error("not a GeoPackage geometry blob (no 'GP' header)");
   if (p[2] != 0) throw Error("unsupported GeoPackage geometry version " + std::to_string(p[2]));
   const int env = (p[3] >> 1) & 7;
@@ -141,6 +141,8 @@ Decoded decode_gpkg(const uint8_t* p, size_t n) {
   r.geometry(d, 0);
   return d;
 }
+
+namespace {
 
 // ---------------------------------------------------------------- SQLite
 struct Db {
@@ -306,7 +308,7 @@ class Reader {
       const auto* blob = static_cast<const uint8_t*>(sqlite3_column_blob(s.s, 1));
       const size_t n = size_t(sqlite3_column_bytes(s.s, 1));
       try {
-        r.geom = decode_gpkg(blob, n);
+        r.geom = detail::decode_gpkg(blob, n);
         for (auto& poly : r.geom.polygons)
           for (auto& ring : poly) proj.apply(ring);
         for (auto& line : r.geom.lines) proj.apply(line);
