@@ -1,4 +1,5 @@
-// `prix plan`: one frame in (three camera images + ego status), one trajectory out.
+// `prix plan`: one frame in (three camera images + ego status, or a scene of any source), one
+// trajectory out.
 #include <cmath>
 #include <cstdio>
 #include <nlohmann/json.hpp>
@@ -12,6 +13,8 @@
 #include "prix/core/image_io.h"
 #include "prix/core/log.h"
 #include "prix/data/builders.h"
+#include "prix/data/source_spec.h"
+#include "prix/infer/batch_predict.h"
 #include "prix/infer/planner.h"
 #include "prix/viz/bev.h"
 #include "prix/viz/camera_overlay.h"
@@ -21,7 +24,7 @@
 
 namespace {
 struct Opts {
-  std::string checkpoint, model, status, out, picture, noise = "zero";
+  std::string checkpoint, model, status, out, picture, noise = "zero", data, scene;
   std::vector<std::string> images;
   int threads = 0;
   uint64_t seed = 0;
@@ -60,12 +63,15 @@ std::vector<double> parse_status(const std::string& s) {
   return v;
 }
 
-prix::app::Verb v("plan", "plan one frame: three camera images + ego status -> trajectory", [](CLI::App& sub) {
+prix::app::Verb v("plan", "plan one frame: three camera images + ego status (or a scene of any source) -> trajectory", [](CLI::App& sub) {
   auto o = std::make_shared<Opts>();
   sub.add_option("--checkpoint", o->checkpoint, "weights or checkpoint .safetensors (with model_config metadata)")->required();
   sub.add_option("--model", o->model, "model config, if the checkpoint carries none");
-  sub.add_option("--images", o->images, "cam_l0 cam_f0 cam_r0 images")->required()->expected(3);
-  sub.add_option("--status", o->status, "\"cmd vx vy ax ay\": command 0-3, velocity and acceleration in the ego frame")->required();
+  sub.add_option("--images", o->images, "cam_l0 cam_f0 cam_r0 images (with --status)")->expected(3);
+  sub.add_option("--status", o->status, "\"cmd vx vy ax ay\": command 0-3, velocity and acceleration in the ego frame");
+  sub.add_option("--data", o->data,
+                 "instead of --images/--status: a scene source (world:DIR, a dataset folder, navsim:..., nuscenes:...) ...");
+  sub.add_option("--scene", o->scene, "... and the token of the scene to plan (its cameras and ego status, as eval and training build them)");
   sub.add_option("--out", o->out, "trajectory JSON")->required();
   sub.add_option("--picture", o->picture, "PNG: trajectory on the stitched camera view with a BEV inset");
   prix::app::add_threads_option(sub, o->threads, "intra-op threads (default: all cores)");
@@ -73,32 +79,64 @@ prix::app::Verb v("plan", "plan one frame: three camera images + ego status -> t
   sub.add_option("--seed", o->seed, "seed for --noise gaussian");
   return std::function<int()>([o]() -> int {
     using namespace prix;
-    auto st = parse_status(o->status);
+    const bool from_scene = !o->data.empty() || !o->scene.empty();
+    if (from_scene && (!o->images.empty() || !o->status.empty()))
+      throw Error("give either --images and --status, or --data and --scene");
+    if (from_scene && (o->data.empty() || o->scene.empty())) throw Error("--data and --scene go together");
+    if (!from_scene && (o->images.empty() || o->status.empty()))
+      throw Error("give --images CAM_L0 CAM_F0 CAM_R0 and --status \"cmd vx vy ax ay\", or --data SPEC and --scene TOKEN");
+    std::vector<double> st;
     scene::Scene s;
-    s.token = "plan";
-    const char* names[3] = {"cam_l0", "cam_f0", "cam_r0"};
-    for (int i = 0; i < 3; ++i) s.cameras.push_back(load_view(o->images[i], names[i]));
-    for (int i = 1; i < 3; ++i)
-      if (s.cameras[i].width != s.cameras[0].width || s.cameras[i].height != s.cameras[0].height)
-        throw FileError(o->images[i], "all three views must have the same size");
+    std::string source_name;
+    if (from_scene) {
+      const auto source = data::open_scene_source(o->data);
+      source_name = source->name();
+      if (!source->has(o->scene)) throw Error("plan: " + source_name + " has no scene '" + o->scene + "'");
+      s = source->load(o->scene, true);
+    } else {
+      st = parse_status(o->status);
+      s.token = "plan";
+      const char* names[3] = {"cam_l0", "cam_f0", "cam_r0"};
+      for (int i = 0; i < 3; ++i) s.cameras.push_back(load_view(o->images[i], names[i]));
+      for (int i = 1; i < 3; ++i)
+        if (s.cameras[i].width != s.cameras[0].width || s.cameras[i].height != s.cameras[0].height)
+          throw FileError(o->images[i], "all three views must have the same size");
+    }
     infer::PlannerOptions po;
     po.threads = o->threads;
     po.noise = o->noise == "gaussian" ? model::NoiseMode::Gaussian : model::NoiseMode::Zero;
     torch::manual_seed(o->seed);
     infer::Planner planner(o->checkpoint, o->model.empty() ? "" : app::resolve_model_config(o->model), po);
     const auto& cfg = planner.config();
-    data::FeatureSpec spec;
-    spec.image_width = cfg.image_w, spec.image_height = cfg.image_h;
-    auto cam = torch::from_blob(data::camera_feature(s, spec).data(), {1, 3, cfg.image_h, cfg.image_w}).clone();
-    auto status = torch::zeros({1, 8});
-    status[0][(int)st[0]] = 1.0;
-    for (int i = 0; i < 4; ++i) status[0][4 + i] = st[1 + i];
+    // The same builders as eval and training (SceneDataset): camera crop/stitch/resize and the
+    // 8-value status, so a scene planned here gets exactly the input the model was scored on.
+    const data::FeatureSpec spec = infer::feature_spec_for(cfg);
+    torch::Tensor cam, status;
+    if (from_scene) {
+      const data::SceneFeatures f = data::build_features(s, spec);
+      cam = f.camera.unsqueeze(0);
+      status = f.status.unsqueeze(0);
+      int cmd = 0;
+      for (int i = 1; i < 4; ++i)
+        if (status[0][i].item<float>() > status[0][cmd].item<float>()) cmd = i;
+      st = {double(cmd), status[0][4].item<double>(), status[0][5].item<double>(), status[0][6].item<double>(),
+            status[0][7].item<double>()};
+    } else {  // no ego states here: only the camera builder applies
+      cam = torch::from_blob(data::camera_feature(s, spec).data(), {1, 3, cfg.image_h, cfg.image_w}).clone();
+      status = torch::zeros({1, 8});
+      status[0][(int)st[0]] = 1.0;
+      for (int i = 0; i < 4; ++i) status[0][4 + i] = st[1 + i];
+    }
     for (auto& w : infer::status_warnings(status)) log_warn("plan: " + w);
     auto r = planner.plan(cam, status);
     nlohmann::ordered_json j;
     j["frame"] = "ego rear axle at t = 0: x forward, y left (m), heading counter-clockwise (rad)";
     j["model"] = cfg.name;
     j["checkpoint"] = o->checkpoint;
+    if (from_scene) {
+      j["data"] = source_name;
+      j["scene"] = s.token;
+    }
     j["status"] = {{"command", (int)st[0]}, {"vx", st[1]}, {"vy", st[2]}, {"ax", st[3]}, {"ay", st[4]}};
     j["noise"] = o->noise;
     std::vector<geom::Pose2> poses;

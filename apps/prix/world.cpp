@@ -1,16 +1,14 @@
-// `prix world generate | show`: the synthetic world dataset (docs/world.md).
+// `prix world generate | show`: the synthetic world dataset (docs/world.md); `world show` is
+// `prix show` on a dataset folder.
 #include <algorithm>
 #include <cstdio>
 #include <memory>
-#include <opencv2/imgcodecs.hpp>
-#include <opencv2/imgproc.hpp>
 
 #include "prix/core/error.h"
 #include "prix/core/log.h"
-#include "prix/data/features.h"
 #include "prix/eval/curation.h"
-#include "prix/viz/bev.h"
 #include "prix/world/dataset.h"
+#include "show.h"
 #include "verb.h"
 
 namespace {
@@ -40,7 +38,7 @@ static prix::app::Verb world_verb("world", "synthetic driving world: generate a 
   gen->add_flag("--hide-hazards", o->hide_hazards,
                 "probe: render the images without the scenario's hazard (same scenes and tokens otherwise), to test "
                 "whether a planner sees it");
-  CLI::App* show = sub.add_subcommand("show", "draw one scene: stitched cameras above a BEV picture");
+  CLI::App* show = sub.add_subcommand("show", "draw one scene: stitched cameras above a BEV picture (alias of prix show --data DIR)");
   show->add_option("dir", o->dir, "dataset directory")->required();
   show->add_option("--scene", o->scene, "scene token (or index into the split files)")->required();
   show->add_option("--out", o->picture, "output picture (.png / .jpg)")->required();
@@ -67,27 +65,7 @@ static prix::app::Verb world_verb("world", "synthetic driving world: generate a 
       return 0;
     }
     if (show->parsed()) {
-      std::string token = o->scene;
-      if (!token.empty() && token.size() < 16 && token.find_first_not_of("0123456789") == std::string::npos) {
-        std::vector<std::string> all;
-        for (const char* sp : {"train", "val", "test"})
-          for (auto& t : scene::list_split(o->dir, sp)) all.push_back(t);
-        std::sort(all.begin(), all.end());
-        const size_t i = std::stoul(token);
-        if (i >= all.size()) throw Error("world show: scene index " + token + " out of range (" + std::to_string(all.size()) + " scenes)");
-        token = all[i];
-      }
-      scene::Scene s = scene::load_scene(o->dir, token, true);
-      auto cam = data::stitched_camera(s, 1024, 256);
-      cv::Mat rgb(256, 1024, CV_8UC3, cam.data()), top;
-      cv::cvtColor(rgb, top, cv::COLOR_RGB2BGR);
-      viz::BevStyle st;
-      st.width = 1024, st.height = 576;
-      cv::Mat bev = viz::draw_bev(s, st);
-      cv::Mat out;
-      cv::vconcat(top, bev, out);
-      if (!cv::imwrite(o->picture, out)) throw FileError(o->picture, "cannot write picture");
-      log_info("world show: " + token + " -> " + o->picture);
+      app::show_scene(o->dir, o->scene, o->picture, "world show");
       return 0;
     }
     return 1;

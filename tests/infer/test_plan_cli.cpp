@@ -102,3 +102,61 @@ TEST_F(PlanCli, BadInputsGiveOneClearErrorLine) {
   EXPECT_NE(r.out.find("far outside any training data"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("not finite"), std::string::npos) << r.out;
 }
+
+// `prix plan --data SPEC --scene TOKEN`: the scene's three cameras and ego status, built as eval and
+// training build them, give the same plan as passing those images and that status by hand; the
+// status it reports is the scene's; bad combinations are one error line.
+TEST_F(PlanCli, PlansASceneOfASource) {
+  const std::string token = scene_.filename().string();
+  const std::string out = (dir_ / "scene_traj.json").string();
+  auto r = sh(std::string(PRIX_BINARY) + " plan --threads 1 --checkpoint " + (dir_ / "w.safetensors").string() + " --data world:" +
+              (dir_ / "world").string() + " --scene " + token + " --out " + out + " --picture " + (dir_ / "scene_plan.png").string());
+  ASSERT_EQ(r.code, 0) << r.out;
+  nlohmann::json got, sc;
+  {
+    std::ifstream f(out);
+    got = nlohmann::json::parse(f);
+    std::ifstream g(scene_ / "scene.json");
+    sc = nlohmann::json::parse(g);
+  }
+  EXPECT_EQ(got["scene"], token);
+  EXPECT_EQ(got["data"], "world:" + (dir_ / "world").string());
+  const auto& ego = sc["ego"][sc["current_index"].get<int>()];
+  EXPECT_EQ(got["status"]["command"], sc["command"]);
+  // status_feature is float32
+  EXPECT_NEAR(got["status"]["vx"].get<double>(), ego["v"][0].get<double>(), 1e-5);
+  EXPECT_NEAR(got["status"]["vy"].get<double>(), ego["v"][1].get<double>(), 1e-5);
+  EXPECT_NEAR(got["status"]["ax"].get<double>(), ego["a"][0].get<double>(), 1e-5);
+  EXPECT_NEAR(got["status"]["ay"].get<double>(), ego["a"][1].get<double>(), 1e-5);
+  ASSERT_EQ(got["poses"].size(), 8u);
+  EXPECT_GT(fs::file_size(dir_ / "scene_plan.png"), 1000u);
+  // the same frame by hand: --images of the scene + --status with the values it reported
+  char status[200];
+  std::snprintf(status, sizeof status, "%d %.9g %.9g %.9g %.9g", got["status"]["command"].get<int>(), got["status"]["vx"].get<double>(),
+                got["status"]["vy"].get<double>(), got["status"]["ax"].get<double>(), got["status"]["ay"].get<double>());
+  r = plan(images(), status);
+  ASSERT_EQ(r.code, 0) << r.out;
+  nlohmann::json by_hand;
+  {
+    std::ifstream f(dir_ / "traj.json");
+    by_hand = nlohmann::json::parse(f);
+  }
+  for (int i = 0; i < 8; ++i)
+    for (const char* k : {"x", "y", "heading"})
+      EXPECT_NEAR(got["poses"][i][k].get<double>(), by_hand["poses"][i][k].get<double>(), 1e-6) << i << " " << k;
+
+  auto one_line = [](const CmdResult& c, const std::string& what) {
+    EXPECT_NE(c.code, 0) << c.out;
+    EXPECT_EQ(std::count(c.out.begin(), c.out.end(), '\n'), 1) << c.out;
+    EXPECT_NE(c.out.find(what), std::string::npos) << c.out;
+  };
+  const std::string base = std::string(PRIX_BINARY) + " plan --threads 1 --checkpoint " + (dir_ / "w.safetensors").string() + " --out " +
+                           (dir_ / "never.json").string();
+  one_line(sh(base + " --data " + (dir_ / "world").string() + " --scene nope"), "has no scene 'nope'");
+  one_line(sh(base + " --data " + (dir_ / "world").string()), "--data and --scene go together");
+  one_line(sh(base + " --data " + (dir_ / "world").string() + " --scene " + token + " --status \"1 8 0 0 0\""),
+           "either --images and --status, or --data and --scene");
+  one_line(sh(base), "or --data SPEC and --scene TOKEN");
+  one_line(sh(base + " --data " + (dir_ / "missing").string() + " --scene " + token), "missing");
+  EXPECT_FALSE(fs::exists(dir_ / "never.json"));
+}
