@@ -97,7 +97,18 @@ prix_area(torchutil DEPS prix_core ${TORCH_LIBRARIES} ${CMAKE_DL_LIBS})
 prix_area(geom DEPS prix_core GEOS::geos_c)
 prix_area(scene DEPS prix_geom prix_io SQLite::SQLite3 PROJ::proj)
 prix_area(world DEPS prix_scene opencv_core opencv_imgproc opencv_imgcodecs)
-prix_area(data DEPS prix_scene prix_torchutil opencv_core opencv_imgproc opencv_imgcodecs SQLite::SQLite3)
+# data: its torch-free half (camera crop / stitch / resize, status vector, BEV raster, the
+# `--data SPEC` parser) is a library of its own, so the light `prix` executable (torch-free
+# verbs, fast start) uses it without loading LibTorch; builders and loader are the tensor half.
+set(PRIX_DATA_CORE_SRC ${PROJECT_SOURCE_DIR}/src/data/features.cpp ${PROJECT_SOURCE_DIR}/src/data/source_spec.cpp)
+add_library(prix_data_core STATIC ${PRIX_DATA_CORE_SRC})
+target_include_directories(prix_data_core PUBLIC ${PROJECT_SOURCE_DIR}/include)
+target_compile_options(prix_data_core PRIVATE ${PRIX_WARNINGS})
+target_link_libraries(prix_data_core PUBLIC prix_scene opencv_core opencv_imgproc)
+prix_area(data DEPS prix_data_core prix_scene prix_torchutil opencv_core opencv_imgproc opencv_imgcodecs SQLite::SQLite3)
+get_target_property(_data_src prix_data SOURCES)
+list(REMOVE_ITEM _data_src ${PRIX_DATA_CORE_SRC})
+set_target_properties(prix_data PROPERTIES SOURCES "${_data_src}")
 prix_area(model DEPS prix_torchutil prix_io)
 prix_area(eval DEPS prix_scene prix_world prix_io opencv_core opencv_imgproc opencv_imgcodecs)
 target_link_libraries(prix_eval PRIVATE OpenSSL::Crypto)
@@ -124,16 +135,50 @@ foreach(t data model train infer)
   endif()
 endforeach()
 
-file(GLOB PRIX_APP_SRC CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/apps/prix/*.cpp)
-add_executable(prix ${PRIX_APP_SRC})
+# The `prix` command is two binaries (apps/prix/tensor_module.h): the light executable holds the
+# torch-free verbs and starts in tens of milliseconds; libprix_tensor.so holds the verbs that run
+# the model and is loaded (dlopen) only by command lines that need it, because loading LibTorch's
+# ~290 shared libraries costs every call 1.3-1.6 s. A new verb file goes into one of the lists.
+set(PRIX_APP_DIR ${PROJECT_SOURCE_DIR}/apps/prix)
+set(PRIX_LIGHT_VERBS world convert eval show)
+set(PRIX_TENSOR_VERBS anchors bench demo forward plan train weights)
+set(PRIX_LIGHT_SRC ${PRIX_APP_DIR}/main.cpp ${PRIX_APP_DIR}/verb.cpp ${PRIX_APP_DIR}/tensor_module.cpp)
+foreach(v ${PRIX_LIGHT_VERBS})
+  list(APPEND PRIX_LIGHT_SRC ${PRIX_APP_DIR}/${v}.cpp)
+endforeach()
+set(PRIX_TENSOR_SRC ${PRIX_APP_DIR}/verb.cpp ${PRIX_APP_DIR}/common.cpp ${PRIX_APP_DIR}/tensor_entry.cpp)
+foreach(v ${PRIX_TENSOR_VERBS})
+  list(APPEND PRIX_TENSOR_SRC ${PRIX_APP_DIR}/${v}.cpp)
+endforeach()
+# Every apps/prix/*.cpp must be in exactly one half (or both, as verb.cpp).
+file(GLOB _app_all CONFIGURE_DEPENDS ${PRIX_APP_DIR}/*.cpp)
+foreach(f ${_app_all})
+  if(NOT f IN_LIST PRIX_LIGHT_SRC AND NOT f IN_LIST PRIX_TENSOR_SRC)
+    message(FATAL_ERROR "${f}: add the verb to PRIX_LIGHT_VERBS or PRIX_TENSOR_VERBS in CMakeLists.txt")
+  endif()
+endforeach()
+
+add_library(prix_tensor MODULE ${PRIX_TENSOR_SRC})
+target_compile_options(prix_tensor PRIVATE ${PRIX_WARNINGS})
+target_link_libraries(prix_tensor PRIVATE prix_infer prix_train prix_eval prix_report prix_viz prix_world prix_data prix_model)
+# Only prix_tensor_api leaves the module: the static libraries it carries (its own copy of the
+# torch-free areas too) stay private, so nothing interposes between the two halves.
+target_link_options(prix_tensor PRIVATE -Wl,--exclude-libs,ALL -Wl,--no-undefined)
+target_precompile_headers(prix_tensor REUSE_FROM prix_torchutil)
+target_compile_definitions(prix_tensor PRIVATE PRIX_SOURCE_CONFIGS="${PROJECT_SOURCE_DIR}/configs")
+if(CLI11_FOUND)
+  target_link_libraries(prix_tensor PRIVATE CLI11::CLI11)
+endif()
+
+add_executable(prix ${PRIX_LIGHT_SRC})
 target_compile_options(prix PRIVATE ${PRIX_WARNINGS})
-target_link_libraries(prix PRIVATE prix_infer prix_train prix_eval prix_report prix_viz prix_world prix_data prix_model)
-target_precompile_headers(prix REUSE_FROM prix_torchutil)
-# Presets are found next to the binary's repo, in ./configs, or here (the source tree it was built from).
+target_link_libraries(prix PRIVATE prix_report prix_eval prix_viz prix_world prix_data_core prix_scene ${CMAKE_DL_LIBS})
 target_compile_definitions(prix PRIVATE PRIX_SOURCE_CONFIGS="${PROJECT_SOURCE_DIR}/configs")
 if(CLI11_FOUND)
   target_link_libraries(prix PRIVATE CLI11::CLI11)
 endif()
+# Building prix builds both halves (the tests and scripts run build/prix).
+add_dependencies(prix prix_tensor)
 
 if(PRIX_BUILD_TESTS)
   enable_testing()

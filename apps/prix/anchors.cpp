@@ -15,7 +15,7 @@ struct Opts {
   uint64_t seed = 0;
 };
 
-prix::app::Verb v("anchors", "make trajectory anchors (k-means of training trajectories)", [](CLI::App& sub) {
+prix::app::Verb v("anchors", prix::app::tensor_verb_help("anchors"), [](CLI::App& sub) {
   auto o = std::make_shared<Opts>();
   sub.add_option("--data", o->data, "scene source: world:DIR (or a dataset folder), navsim:ROOT[,split=,filter=,maps=] or nuscenes:ROOT[,version=]")->required();
   sub.add_option("--split", o->split, "split to read")->capture_default_str();

@@ -13,7 +13,7 @@ struct Opts {
   int threads = 0, batch = 1, iters = 20, warmup = 3;
   bool json = false, profile = false, faithful = false, train = false;
 };
-prix::app::Verb v("bench", "benchmark the planner runtime (latency, FPS, GFLOPs, peak)", [](CLI::App& sub) {
+prix::app::Verb v("bench", prix::app::tensor_verb_help("bench"), [](CLI::App& sub) {
   auto o = std::make_shared<Opts>();
   sub.add_option("--model", o->model, "model config or preset")->capture_default_str();
   sub.add_option("--weights", o->weights, "weights (default: fresh initialisation; speed does not depend on values)");

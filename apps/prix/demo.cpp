@@ -89,7 +89,7 @@ cv::Mat scene_picture(const scene::Scene& s, const std::vector<std::pair<std::st
   return out;
 }
 
-prix::app::Verb v("demo", "the whole story on the built-in synthetic world: generate, train, score, report", [](CLI::App& sub) {
+prix::app::Verb v("demo", prix::app::tensor_verb_help("demo"), [](CLI::App& sub) {
   auto o = std::make_shared<Opts>();
   sub.add_option("--out", o->out, "report directory (default runs/demo, with --quick runs/demo-quick)");
   sub.add_option("--seed", o->seed, "seed of the world and of training")->capture_default_str();

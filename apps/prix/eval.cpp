@@ -16,7 +16,7 @@
 #include "prix/eval/nuscenes_scene.h"
 #include "prix/eval/runner.h"
 #include "prix/report/report.h"
-#include "common.h"
+#include "tensor_module.h"
 #include "verb.h"
 
 namespace {
@@ -186,7 +186,7 @@ int eval_nuscenes_data(const Opts& o) {
   std::shared_ptr<std::map<std::string, std::vector<geom::Pose2>>> trajs;
   if (agent.rfind("checkpoint:", 0) == 0) {
     trajs = std::make_shared<std::map<std::string, std::vector<geom::Pose2>>>(
-        app::checkpoint_trajectories(agent.substr(11), source, o.split, o.threads, !o.no_progress, o.oracle_mode));
+        app::tensor_api().checkpoint_trajectories(agent.substr(11), source, o.split, o.threads, !o.no_progress, o.oracle_mode));
   } else if (agent != "expert" && agent != "constant-velocity") {
     if (!fs::exists(agent))
       throw Error("unknown agent '" + agent + "': use expert, constant-velocity, checkpoint:WEIGHTS or an existing trajectories file");
@@ -369,7 +369,7 @@ prix::app::Verb v("eval", "score agents with PDMS / EPDMS / nuScenes", [](CLI::A
     if (o->agent.rfind("checkpoint:", 0) == 0) {
       // A trained model: plan every scene of the split first (batched), then score.
       auto trajs = std::make_shared<std::map<std::string, std::vector<geom::Pose2>>>(
-          app::checkpoint_trajectories(o->agent.substr(11), source, o->split, o->threads, !o->no_progress,
+          app::tensor_api().checkpoint_trajectories(o->agent.substr(11), source, o->split, o->threads, !o->no_progress,
                                         o->oracle_mode));
       plan = [trajs](const scene::Scene& s) {
         auto it = trajs->find(s.token);

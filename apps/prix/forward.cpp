@@ -18,7 +18,7 @@ struct Opts {
   uint64_t seed = 0;
 };
 
-prix::app::Verb v("forward", "eval-mode forward pass on tensors from a safetensors file", [](CLI::App& sub) {
+prix::app::Verb v("forward", prix::app::tensor_verb_help("forward"), [](CLI::App& sub) {
   auto o = std::make_shared<Opts>();
   sub.add_option("--model", o->model, "model config YAML or preset name")->required();
   sub.add_option("--weights", o->weights, "weights .safetensors")->required();

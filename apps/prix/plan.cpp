@@ -63,7 +63,7 @@ std::vector<double> parse_status(const std::string& s) {
   return v;
 }
 
-prix::app::Verb v("plan", "plan one frame: three camera images + ego status (or a scene of any source) -> trajectory", [](CLI::App& sub) {
+prix::app::Verb v("plan", prix::app::tensor_verb_help("plan"), [](CLI::App& sub) {
   auto o = std::make_shared<Opts>();
   sub.add_option("--checkpoint", o->checkpoint, "weights or checkpoint .safetensors (with model_config metadata)")->required();
   sub.add_option("--model", o->model, "model config, if the checkpoint carries none");

@@ -6,7 +6,7 @@
 #include "verb.h"
 
 namespace {
-prix::app::Verb v("train", "train a model on a dataset (checkpoints, metrics, validation PDMS, resume)", [](CLI::App& sub) {
+prix::app::Verb v("train", prix::app::tensor_verb_help("train"), [](CLI::App& sub) {
   auto o = std::make_shared<prix::train::TrainRunOptions>();
   auto seed = std::make_shared<uint64_t>(0);
   sub.add_option("--model", o->model_config, "model config YAML or preset name")->required();

@@ -5,6 +5,7 @@
 #include <CLI/CLI.hpp>
 #include <functional>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace prix::app {
@@ -16,6 +17,11 @@ struct VerbInfo {
 };
 
 std::vector<VerbInfo>& verbs();
+
+// Names and one-line help of the verbs that live in the tensor module (tensor_module.h), known
+// to the light executable without loading it.
+const std::vector<std::pair<std::string, std::string>>& tensor_verb_table();
+std::string tensor_verb_help(const std::string& name);
 
 // The one rule for every verb's --threads: 0 means the verb's default (all cores for the tensor
 // verbs), otherwise 1 ... 4 x the machine's cores; anything else is refused before any work.

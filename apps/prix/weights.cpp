@@ -64,7 +64,7 @@ std::string fmt_count(int64_t n) {
   return o;
 }
 
-prix::app::Verb v("weights", "create, inspect, import and export weights (init | info | import | export)", [](CLI::App& sub) {
+prix::app::Verb v("weights", prix::app::tensor_verb_help("weights"), [](CLI::App& sub) {
   auto o = std::make_shared<Opts>();
   sub.require_subcommand(1);
   auto* init = sub.add_subcommand("init", "write a freshly initialised state dict under the official names");
