@@ -8,6 +8,8 @@
 
 #include "../src/scene/gpkg_geometry.h"
 #include "prix/core/error.h"
+#include "prix/geom/geos.h"
+#include "prix/geom/polygon.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   try {
@@ -20,6 +22,17 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     for (auto& poly : g.polygons)
       for (auto& ring : poly) check(ring);
     for (auto& line : g.lines) check(line);
+    // Then what NuplanMap does with a polygon feature (Impl::ring_of): the largest exterior
+    // ring, closed, counter-clockwise, and its box.
+    std::vector<prix::geom::Ring> outers;
+    for (auto& poly : g.polygons)
+      if (!poly.empty() && poly[0].size() >= 4) outers.push_back(poly[0]);
+    if (!outers.empty()) {
+      prix::geom::Ring ring = outers.size() == 1 ? outers[0] : prix::geom::largest_ring(outers);
+      if (ring.front().x != ring.back().x || ring.front().y != ring.back().y) ring.push_back(ring.front());
+      prix::geom::make_ccw(ring);
+      (void)prix::geos::bbox_of(ring);
+    }
   } catch (const prix::Error&) {
   }
   return 0;

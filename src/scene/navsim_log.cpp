@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstring>
 #include <filesystem>
+#include <limits>
 #include <set>
 
 #include "prix/core/error.h"
@@ -22,10 +23,18 @@ struct Where {
   const std::string& source;
   size_t frame;
   std::string token;
+  // What the frames may hold in all, in bytes (numbers 8 each, strings their size): a pickle
+  // can reference one memo'd list or string thousands of times for a few bytes each, so copies
+  // are charged against a multiple of the input's size (io::unpickle charges its own copies alike).
+  size_t* budget;
   [[noreturn]] void fail(const std::string& key, const std::string& what) const {
     std::string w = "frame " + std::to_string(frame);
     if (!token.empty()) w += " (token " + token + ")";
     throw FileError(source, w + ": key '" + key + "': " + what);
+  }
+  void charge(size_t bytes, const std::string& key) const {
+    if (bytes > *budget) fail(key, "the log holds more than 16x its size (values shared by reference too often)");
+    *budget -= bytes;
   }
 };
 
@@ -38,8 +47,10 @@ const Value* need(const Value* dict, const char* key, const Where& w, const std:
 }
 
 std::string as_str(const Value* v, const Where& w, const std::string& key) {
-  if (v->is(K::Str)) return v->s;
-  if (v->is(K::Bytes)) return v->s;
+  if (v->is(K::Str) || v->is(K::Bytes)) {
+    w.charge(v->s.size() + 16, key);
+    return v->s;
+  }
   w.fail(key, std::string("expected a string, got ") + io::kind_name(v->kind));
 }
 
@@ -90,9 +101,15 @@ double array_elem(const io::NdArray& a, size_t i, const Where& w, const std::str
   w.fail(key, "unsupported array dtype " + d);
 }
 
-size_t array_size(const io::NdArray& a) {
+// Elements of an array; its shape is checked (io::unpickle checks numeric arrays' shapes against
+// their bytes, not string or object arrays').
+size_t array_size(const io::NdArray& a, const Where& w, const std::string& key) {
   size_t n = 1;
-  for (auto s : a.shape) n *= static_cast<size_t>(s);
+  for (auto s : a.shape) {
+    if (s < 0) w.fail(key, "negative array dimension");
+    if (s != 0 && n > std::numeric_limits<size_t>::max() / static_cast<size_t>(s)) w.fail(key, "array shape overflows");
+    n *= static_cast<size_t>(s);
+  }
   return n;
 }
 
@@ -101,22 +118,28 @@ size_t array_size(const io::NdArray& a) {
 void flatten(const Value* v, std::vector<double>& out, const Where& w, const std::string& key, int depth = 0) {
   if (depth > 4) w.fail(key, "nested too deeply");
   switch (v->kind) {
-    case K::Int: out.push_back(static_cast<double>(v->i)); return;
-    case K::Float: out.push_back(v->f); return;
-    case K::Bool: out.push_back(v->b ? 1.0 : 0.0); return;
+    case K::Int: w.charge(8, key); out.push_back(static_cast<double>(v->i)); return;
+    case K::Float: w.charge(8, key); out.push_back(v->f); return;
+    case K::Bool: w.charge(8, key); out.push_back(v->b ? 1.0 : 0.0); return;
     case K::List:
     case K::Tuple:
+      w.charge(v->items.size(), key);  // empty lists shared by reference cost time, not numbers
       for (auto* it : v->items) flatten(it, out, w, key, depth + 1);
       return;
     case K::Array: {
       if (!v->array) break;
       const auto& a = *v->array;
       if (!v->items.empty() || io::numpy_item_size(a.descr) == 0) {
+        w.charge(v->items.size(), key);
         for (auto* it : v->items) flatten(it, out, w, key, depth + 1);
-        if (v->items.empty() && array_size(a) != 0) w.fail(key, "non-numeric array (" + a.descr + ")");
+        if (v->items.empty() && array_size(a, w, key) != 0) w.fail(key, "non-numeric array (" + a.descr + ")");
         return;
       }
-      const size_t n = array_size(a);
+      // An array whose data was not bytes (a list, or none) has a shape but no bytes behind it.
+      const size_t n = array_size(a, w, key), item = io::numpy_item_size(a.descr);
+      if (n > a.bytes.size() / item || n * item != a.bytes.size())
+        w.fail(key, "an array of " + std::to_string(n) + " x " + a.descr + " has " + std::to_string(a.bytes.size()) + " bytes");
+      w.charge(8 * n, key);
       if (!a.fortran || a.shape.size() < 2) {
         for (size_t i = 0; i < n; ++i) out.push_back(array_elem(a, i, w, key));
       } else {  // Fortran order: element (r, c) of a 2-D array sits at c * rows + r
@@ -155,12 +178,18 @@ std::vector<std::string> strings(const Value* v, const Where& w, const std::stri
       for (auto* it : v->items) out.push_back(as_str(it, w, key));
       return out;
     }
-    const size_t n = array_size(a);
+    const size_t n = array_size(a, w, key);
     if (n == 0) return out;  // e.g. an empty float64 gt_names of a frame without boxes
     if (a.descr.size() > 2 && a.descr[1] == 'U') {
       // UCS-4 code points, NUL-padded to the item width.
-      const size_t width = std::stoul(a.descr.substr(2));
-      if (a.bytes.size() != n * width * 4) w.fail(key, "string array of the wrong size");
+      size_t width = 0;
+      for (size_t c = 2; c < a.descr.size(); ++c) {
+        if (a.descr[c] < '0' || a.descr[c] > '9' || width > (size_t(1) << 32)) w.fail(key, "bad string dtype " + a.descr);
+        width = width * 10 + size_t(a.descr[c] - '0');
+      }
+      if (width == 0 || n > a.bytes.size() / 4 / width || a.bytes.size() != n * width * 4)
+        w.fail(key, "string array of the wrong size");
+      w.charge(n * 16 + a.bytes.size(), key);
       for (size_t i = 0; i < n; ++i) {
         std::string s;
         for (size_t c = 0; c < width; ++c) {
@@ -191,8 +220,8 @@ std::optional<std::string> opt_str(const Value* dict, const char* key, const Whe
   return as_str(v, w, key);
 }
 
-NavsimFrame read_frame(const Value* d, size_t index, const std::string& source) {
-  Where w{source, index, ""};
+NavsimFrame read_frame(const Value* d, size_t index, const std::string& source, size_t* budget) {
+  Where w{source, index, "", budget};
   if (!d->is(K::Dict)) w.fail("(frame)", std::string("a frame must be a dict, got ") + io::kind_name(d->kind));
   NavsimFrame f;
   f.token = as_str(need(d, "token", w), w, "token");
@@ -214,7 +243,10 @@ NavsimFrame read_frame(const Value* d, size_t index, const std::string& source) 
   f.ego_dynamic_state = fixed<4>(need(d, "ego_dynamic_state", w), w, "ego_dynamic_state");
   {
     auto c = fixed<4>(need(d, "driving_command", w), w, "driving_command");
-    for (int i = 0; i < 4; ++i) f.driving_command[i] = static_cast<int64_t>(c[i]);
+    for (int i = 0; i < 4; ++i) {
+      if (!(std::fabs(c[i]) < 9.2e18)) w.fail("driving_command", "not an integer: " + std::to_string(c[i]));
+      f.driving_command[i] = static_cast<int64_t>(c[i]);
+    }
   }
   for (double x : f.ego_translation)
     if (!std::isfinite(x)) w.fail("ego2global_translation", "not finite");
@@ -228,8 +260,10 @@ NavsimFrame read_frame(const Value* d, size_t index, const std::string& source) 
     for (auto* e : tl->items) {
       if ((!e->is(K::Tuple) && !e->is(K::List)) || e->items.size() != 2)
         w.fail("traffic_lights", "an entry is not a (lane_connector_id, is_red) pair");
+      w.charge(sizeof(std::pair<std::string, bool>), "traffic_lights");
       const Value* id = e->items[0];
-      std::string sid = id->is(K::Str) ? id->s : std::to_string(as_int(id, w, "traffic_lights[].lane_connector_id"));
+      std::string sid = id->is(K::Str) ? as_str(id, w, "traffic_lights[].lane_connector_id")
+                                       : std::to_string(as_int(id, w, "traffic_lights[].lane_connector_id"));
       f.traffic_lights.emplace_back(sid, as_bool(e->items[1], w, "traffic_lights[].is_red"));
     }
   }
@@ -294,7 +328,12 @@ std::vector<NavsimFrame> read_navsim_log_bytes(const std::string& bytes, const s
                                 ", expected a list of frame dicts");
   std::vector<NavsimFrame> frames;
   frames.reserve(root->items.size());
-  for (size_t i = 0; i < root->items.size(); ++i) frames.push_back(read_frame(root->items[i], i, source));
+  size_t budget = 16 * bytes.size() + (size_t(1) << 20);
+  for (size_t i = 0; i < root->items.size(); ++i) {
+    Where w{source, i, "", &budget};
+    w.charge(sizeof(NavsimFrame), "(frame)");  // the same frame dict referenced over and over
+    frames.push_back(read_frame(root->items[i], i, source, &budget));
+  }
   return frames;
 }
 
