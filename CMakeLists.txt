@@ -50,7 +50,8 @@ find_package(SQLite3 REQUIRED)
 find_package(PROJ REQUIRED CONFIG)  # nuPlan GeoPackage maps: layer CRS -> the map's UTM frame
 find_package(Threads REQUIRED)
 find_package(OpenSSL REQUIRED COMPONENTS Crypto)  # SHA-1 of golden-case names (NAVSIM-style tokens)
-find_package(JPEG REQUIRED)  # strict JPEG decoding (core/image_io): libjpeg-turbo, as OpenCV uses
+find_package(JPEG REQUIRED)  # strict JPEG decoding and encoding (core/image_io): libjpeg-turbo, as OpenCV uses
+find_package(PNG REQUIRED)   # PNG reading / writing (core/image_io); OpenCV's imgcodecs only in the tensor module and tests
 # libzip reads torch's zip checkpoints. Debian's libzip CMake config also demands the zip tools
 # (libzip-tools), so it is found through pkg-config instead.
 find_package(PkgConfig REQUIRED)
@@ -91,12 +92,12 @@ add_dependencies(prix_build_info prix_git_revision)
 
 prix_area(core DEPS yaml-cpp nlohmann_json::nlohmann_json Threads::Threads prix_build_info)
 # Image decoding is core's own business: private, so its include paths do not reach every area.
-target_link_libraries(prix_core PRIVATE JPEG::JPEG opencv_core opencv_imgproc opencv_imgcodecs)
+target_link_libraries(prix_core PRIVATE JPEG::JPEG PNG::PNG opencv_core opencv_imgproc)
 prix_area(io DEPS prix_core PkgConfig::LIBZIP)
 prix_area(torchutil DEPS prix_core ${TORCH_LIBRARIES} ${CMAKE_DL_LIBS})
 prix_area(geom DEPS prix_core GEOS::geos_c)
 prix_area(scene DEPS prix_geom prix_io SQLite::SQLite3 PROJ::proj)
-prix_area(world DEPS prix_scene opencv_core opencv_imgproc opencv_imgcodecs)
+prix_area(world DEPS prix_scene opencv_core opencv_imgproc)
 # data: its torch-free half (camera crop / stitch / resize, status vector, BEV raster, the
 # `--data SPEC` parser) is a library of its own, so the light `prix` executable (torch-free
 # verbs, fast start) uses it without loading LibTorch; builders and loader are the tensor half.
@@ -105,14 +106,14 @@ add_library(prix_data_core STATIC ${PRIX_DATA_CORE_SRC})
 target_include_directories(prix_data_core PUBLIC ${PROJECT_SOURCE_DIR}/include)
 target_compile_options(prix_data_core PRIVATE ${PRIX_WARNINGS})
 target_link_libraries(prix_data_core PUBLIC prix_scene opencv_core opencv_imgproc)
-prix_area(data DEPS prix_data_core prix_scene prix_torchutil opencv_core opencv_imgproc opencv_imgcodecs SQLite::SQLite3)
+prix_area(data DEPS prix_data_core prix_scene prix_torchutil opencv_core opencv_imgproc SQLite::SQLite3)
 get_target_property(_data_src prix_data SOURCES)
 list(REMOVE_ITEM _data_src ${PRIX_DATA_CORE_SRC})
 set_target_properties(prix_data PROPERTIES SOURCES "${_data_src}")
 prix_area(model DEPS prix_torchutil prix_io)
-prix_area(eval DEPS prix_scene prix_world prix_io opencv_core opencv_imgproc opencv_imgcodecs)
+prix_area(eval DEPS prix_scene prix_world prix_io opencv_core opencv_imgproc)
 target_link_libraries(prix_eval PRIVATE OpenSSL::Crypto)
-prix_area(viz DEPS prix_scene opencv_core opencv_imgproc opencv_imgcodecs)
+prix_area(viz DEPS prix_scene opencv_core opencv_imgproc)
 # The HTML report (torch-free): its page template is compiled in from src/report/assets.
 prix_area(report DEPS prix_eval prix_viz)
 set(PRIX_REPORT_ASSETS ${PROJECT_SOURCE_DIR}/src/report/assets)
@@ -160,7 +161,7 @@ endforeach()
 
 add_library(prix_tensor MODULE ${PRIX_TENSOR_SRC})
 target_compile_options(prix_tensor PRIVATE ${PRIX_WARNINGS})
-target_link_libraries(prix_tensor PRIVATE prix_infer prix_train prix_eval prix_report prix_viz prix_world prix_data prix_model)
+target_link_libraries(prix_tensor PRIVATE prix_infer prix_train prix_eval prix_report prix_viz prix_world prix_data prix_model opencv_imgcodecs)
 # Only prix_tensor_api leaves the module: the static libraries it carries (its own copy of the
 # torch-free areas too) stay private, so nothing interposes between the two halves.
 target_link_options(prix_tensor PRIVATE -Wl,--exclude-libs,ALL -Wl,--no-undefined)
@@ -195,7 +196,7 @@ if(PRIX_BUILD_TESTS)
     file(GLOB _t CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/tests/${area}/test_*.cpp)
     if(_t)
       add_executable(test_${area} ${_t})
-      target_link_libraries(test_${area} PRIVATE prix_${area} ${ARGN} GTest::gtest_main)
+      target_link_libraries(test_${area} PRIVATE prix_${area} ${ARGN} opencv_imgcodecs GTest::gtest_main)
       target_compile_options(test_${area} PRIVATE ${PRIX_WARNINGS})
       target_compile_definitions(test_${area} PRIVATE
         PRIX_SOURCE_DIR="${PROJECT_SOURCE_DIR}" PRIX_FIXTURES_DIR="${PROJECT_SOURCE_DIR}/tests/fixtures"

@@ -5,11 +5,11 @@
 #include <cctype>
 #include <filesystem>
 #include <memory>
-#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "prix/core/atomic_file.h"
 #include "prix/core/error.h"
+#include "prix/core/image_io.h"
 #include "prix/core/log.h"
 #include "prix/data/features.h"
 #include "prix/data/source_spec.h"
@@ -51,9 +51,8 @@ void show_scene(const std::string& data_spec, const std::string& scene, const st
     if (w != out.cols) cv::resize(top, top, cv::Size(out.cols, h * out.cols / w), 0, 0, cv::INTER_AREA);
     cv::vconcat(top, out, out);
   }
-  std::vector<uchar> bytes;
-  if (!cv::imencode(ext == ".png" ? ".png" : ".jpg", out, bytes)) throw FileError(picture, "cannot encode picture");
-  write_file_atomic(picture, std::string(bytes.begin(), bytes.end()));
+  write_file_atomic(picture, ext == ".png" ? encode_png(out.data, out.cols, out.rows, out.channels(), out.step[0], picture)
+                                           : encode_jpeg(out.data, out.cols, out.rows, out.channels(), out.step[0], 95, picture));  // imencode's default
   log_info(verb + ": " + token + " of " + source->name() + " -> " + picture);
 }
 

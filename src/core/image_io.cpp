@@ -2,12 +2,14 @@
 
 #include <csetjmp>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 // jpeglib.h needs size_t and FILE declared first.
 #include <jpeglib.h>
 
-#include <opencv2/imgcodecs.hpp>
-#include <opencv2/imgproc.hpp>
+#include <png.h>
+
+#include <vector>
 
 #include "prix/core/atomic_file.h"
 #include "prix/core/error.h"
@@ -95,19 +97,107 @@ RgbImage read_image_rgb(const std::string& path) {
   if (bytes.empty()) throw FileError(path, "empty image file");
   if (bytes.size() >= 3 && (unsigned char)bytes[0] == 0xFF && (unsigned char)bytes[1] == 0xD8 && (unsigned char)bytes[2] == 0xFF)
     return decode_jpeg_strict(bytes, path);
-  cv::Mat bgr;
-  try {
-    bgr = cv::imdecode(cv::Mat(1, (int)bytes.size(), CV_8UC1, const_cast<char*>(bytes.data())), cv::IMREAD_COLOR);
-  } catch (const cv::Exception&) {
-    bgr.release();  // OpenCV asserts on some malformed headers: the same "unreadable" below
-  }
-  if (bgr.empty()) throw FileError(path, "unreadable image (not a JPEG or a format OpenCV decodes)");
-  cv::Mat rgb;
-  cv::cvtColor(bgr, rgb, cv::COLOR_BGR2RGB);
+  static const unsigned char kPngMagic[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1A, '\n'};
+  if (bytes.size() < 8 || std::memcmp(bytes.data(), kPngMagic, 8) != 0)
+    throw FileError(path, "unreadable image (neither a JPEG nor a PNG)");
+  png_image im;
+  std::memset(&im, 0, sizeof im);
+  im.version = PNG_IMAGE_VERSION;
+  if (!png_image_begin_read_from_memory(&im, bytes.data(), bytes.size()))
+    throw FileError(path, std::string("corrupt PNG: ") + im.message);
+  im.format = PNG_FORMAT_RGB;
   RgbImage img;
-  img.width = rgb.cols, img.height = rgb.rows;
-  img.rgb.assign(rgb.data, rgb.data + rgb.total() * 3);
+  img.width = static_cast<int>(im.width), img.height = static_cast<int>(im.height);
+  if (im.width == 0 || im.height == 0 || im.width > 65535 || im.height > 65535) {
+    png_image_free(&im);
+    throw FileError(path, "PNG of " + std::to_string(im.width) + "x" + std::to_string(im.height) + " pixels");
+  }
+  img.rgb.resize(PNG_IMAGE_SIZE(im));
+  if (!png_image_finish_read(&im, nullptr, img.rgb.data(), 0, nullptr))
+    throw FileError(path, std::string("corrupt or truncated PNG: ") + im.message);
+  // libpng's simplified reader reports recoverable damage (a bad CRC, ...) as a warning.
+  if (im.warning_or_error & PNG_IMAGE_WARNING) {
+    const std::string m = im.message;
+    png_image_free(&im);
+    throw FileError(path, "corrupt PNG: " + m);
+  }
   return img;
+}
+
+namespace {
+void check_size(int width, int height, int channels, size_t row_bytes, const std::string& what) {
+  if (width <= 0 || height <= 0 || width > 65500 || height > 65500)
+    throw Error(what + ": cannot encode a " + std::to_string(width) + "x" + std::to_string(height) + " picture");
+  if (row_bytes < static_cast<size_t>(width) * channels) throw Error(what + ": rows shorter than the picture");
+}
+
+}  // namespace
+
+std::string encode_jpeg(const uint8_t* pixels, int width, int height, int channels, size_t row_bytes, int quality,
+                        const std::string& what) {
+  if (channels != 1 && channels != 3) throw Error(what + ": JPEG takes 1 or 3 channels, not " + std::to_string(channels));
+  check_size(width, height, channels, row_bytes, what);
+  jpeg_compress_struct c;
+  StrictErrorManager err;
+  c.err = jpeg_std_error(&err.pub);
+  err.pub.error_exit = on_error;
+  unsigned char* mem = nullptr;
+  unsigned long mem_size = 0;
+  std::vector<unsigned char> row(static_cast<size_t>(width) * channels);
+  if (setjmp(err.jump)) {
+    jpeg_destroy_compress(&c);
+    std::free(mem);
+    throw Error(what + ": JPEG encoding failed: " + std::string(err.message));
+  }
+  jpeg_create_compress(&c);
+  jpeg_mem_dest(&c, &mem, &mem_size);
+  c.image_width = width;
+  c.image_height = height;
+  c.input_components = channels;
+  c.in_color_space = channels == 3 ? JCS_RGB : JCS_GRAYSCALE;
+  // cv::imencode(".jpg"): defaults, quality with baseline-limited tables, nothing else.
+  jpeg_set_defaults(&c);
+  jpeg_set_quality(&c, quality, TRUE);
+  jpeg_start_compress(&c, TRUE);
+  while (c.next_scanline < c.image_height) {
+    const uint8_t* src = pixels + static_cast<size_t>(c.next_scanline) * row_bytes;
+    if (channels == 3) {
+      for (int x = 0; x < width; ++x) {  // BGR -> RGB, as OpenCV converts before writing
+        row[3 * x] = src[3 * x + 2];
+        row[3 * x + 1] = src[3 * x + 1];
+        row[3 * x + 2] = src[3 * x];
+      }
+    } else {
+      std::memcpy(row.data(), src, width);
+    }
+    JSAMPROW r = row.data();
+    jpeg_write_scanlines(&c, &r, 1);
+  }
+  jpeg_finish_compress(&c);
+  std::string out(reinterpret_cast<const char*>(mem), mem_size);
+  jpeg_destroy_compress(&c);
+  std::free(mem);
+  return out;
+}
+
+std::string encode_png(const uint8_t* pixels, int width, int height, int channels, size_t row_bytes, const std::string& what) {
+  if (channels != 1 && channels != 3 && channels != 4)
+    throw Error(what + ": PNG takes 1, 3 or 4 channels, not " + std::to_string(channels));
+  check_size(width, height, channels, row_bytes, what);
+  png_image im;
+  std::memset(&im, 0, sizeof im);
+  im.version = PNG_IMAGE_VERSION;
+  im.width = width;
+  im.height = height;
+  im.format = channels == 1 ? PNG_FORMAT_GRAY : channels == 3 ? PNG_FORMAT_BGR : PNG_FORMAT_BGRA;
+  png_alloc_size_t size = 0;
+  if (!png_image_write_get_memory_size(im, size, 0, pixels, static_cast<png_int_32>(row_bytes), nullptr))
+    throw Error(what + ": PNG encoding failed: " + std::string(im.message));
+  std::string out(size, '\0');
+  if (!png_image_write_to_memory(&im, out.data(), &size, 0, pixels, static_cast<png_int_32>(row_bytes), nullptr))
+    throw Error(what + ": PNG encoding failed: " + std::string(im.message));
+  out.resize(size);
+  return out;
 }
 
 }  // namespace prix

@@ -9,13 +9,13 @@
 #include <mutex>
 #include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
-#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <sstream>
 #include <thread>
 
 #include "prix/core/atomic_file.h"
 #include "prix/core/error.h"
+#include "prix/core/image_io.h"
 #include "prix/core/progress.h"
 #include "prix/core/safetensors.h"
 #include "prix/scene/scene_json.h"
@@ -581,9 +581,7 @@ void draw_scene_png(const std::string& path, const SceneScorer& sc, const SceneR
   cv::putText(img, label, cv::Point(10, 24), cv::FONT_HERSHEY_SIMPLEX, 0.55, cv::Scalar(255, 255, 255), 1, cv::LINE_AA);
   cv::putText(img, "green: simulated ego (0.5 s), red: infraction step, cyan: PDM-Closed, yellow: centreline",
               cv::Point(10, W - 12), cv::FONT_HERSHEY_SIMPLEX, 0.42, cv::Scalar(220, 220, 220), 1, cv::LINE_AA);
-  std::vector<uchar> buf;
-  cv::imencode(".png", img, buf);
-  write_file_atomic(path, std::string(buf.begin(), buf.end()));
+  write_file_atomic(path, encode_png(img.data, img.cols, img.rows, img.channels(), img.step[0], path));
 }
 
 

@@ -11,13 +11,13 @@
 #include <map>
 #include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
-#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <optional>
 #include <set>
 
 #include "prix/core/atomic_file.h"
 #include "prix/core/error.h"
+#include "prix/core/image_io.h"
 #include "prix/geom/se2.h"
 #include "prix/viz/curves.h"
 
@@ -355,10 +355,9 @@ Picture picture_scene(size_t i, const ReportInput& in, const ReportOptions& opt,
         cv::resize(bgr, small, cv::Size(w, h), 0, 0, cv::INTER_AREA);
       else
         small = bgr;
-      std::vector<uchar> buf;
-      cv::imencode(".jpg", small, buf, {cv::IMWRITE_JPEG_QUALITY, opt.jpeg_quality});
       const std::string name = "s" + std::to_string(i) + "_" + c.name + ".jpg";
-      write_file_atomic(files_dir + "/" + name, std::string(buf.begin(), buf.end()));
+      write_file_atomic(files_dir + "/" + name,
+                        encode_jpeg(small.data, small.cols, small.rows, 3, small.step[0], opt.jpeg_quality, name));
       ++out.images;
       json cj{{"name", c.name}, {"src", files_rel + "/" + name}, {"w", w}, {"h", h}};
       json lines;

@@ -1,17 +1,16 @@
 #include "prix/viz/png.h"
 
-#include <opencv2/imgcodecs.hpp>
 #include <vector>
 
 #include "prix/core/atomic_file.h"
 #include "prix/core/error.h"
+#include "prix/core/image_io.h"
 
 namespace prix::viz {
 
 void write_png(const std::string& path, const cv::Mat& img) {
-  std::vector<uchar> png;
-  if (!cv::imencode(".png", img, png)) throw FileError(path, "cannot encode the picture as PNG");
-  write_file_atomic(path, std::string(png.begin(), png.end()));
+  if (img.depth() != CV_8U) throw FileError(path, "cannot encode the picture as PNG (not 8-bit)");
+  write_file_atomic(path, encode_png(img.data, img.cols, img.rows, img.channels(), img.step[0], path));
 }
 
 }  // namespace prix::viz

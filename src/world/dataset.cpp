@@ -11,13 +11,13 @@
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
-#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <sstream>
 #include <thread>
 
 #include "prix/core/atomic_file.h"
 #include "prix/core/error.h"
+#include "prix/core/image_io.h"
 #include "prix/core/progress.h"
 #include "prix/scene/scene_json.h"
 #include "prix/scene/dataset_folder.h"
@@ -213,10 +213,9 @@ void write_scene(const WorldConfig& cfg, const std::string& dir, const PlannedSc
     if (c.image_rgb.empty()) continue;
     cv::Mat rgb(c.height, c.width, CV_8UC3, c.image_rgb.data()), bgr;
     cv::cvtColor(rgb, bgr, cv::COLOR_RGB2BGR);
-    std::vector<uchar> buf;
-    if (!cv::imencode(".jpg", bgr, buf, {cv::IMWRITE_JPEG_QUALITY, cfg.jpeg_quality}))
-      throw FileError(sd + "/" + c.image_path, "JPEG encoding failed");
-    write_file_atomic(sd + "/" + c.image_path, std::string(buf.begin(), buf.end()));
+    // Byte for byte what cv::imencode(".jpg") writes (core/image_io.h).
+    write_file_atomic(sd + "/" + c.image_path,
+                      encode_jpeg(bgr.data, bgr.cols, bgr.rows, 3, bgr.step[0], cfg.jpeg_quality, sd + "/" + c.image_path));
   }
   if (!cfg.render)
     for (auto& c : s.cameras) c.image_path.clear();

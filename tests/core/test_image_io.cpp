@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <cstring>
 #include <filesystem>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -86,4 +87,51 @@ TEST(ImageIo, FuzzRegressionHugeClaimedSizeIsAnErrorNotAnAllocation) {
   const std::string path = std::string(PRIX_FIXTURES_DIR) + "/fuzz/jpeg/oom-72a2ff21648371e61a5ab603ce14b6d483b3e843";
   const std::string w = what_of(path);
   EXPECT_NE(w.find("corrupt or truncated JPEG"), std::string::npos) << w;
+}
+
+// The encoders replace cv::imencode in the torch-free libraries: JPEG bytes must be OpenCV's
+// own (world datasets stay byte-identical), PNGs must decode (by OpenCV) to the same pixels.
+TEST(ImageIo, EncodersMatchOpenCv) {
+  cv::Mat bgr = test_picture();
+  cv::Mat big;
+  cv::resize(bgr, big, {480, 270}, 0, 0, cv::INTER_LINEAR);
+  cv::Mat gray;
+  cv::cvtColor(big, gray, cv::COLOR_BGR2GRAY);
+  for (const cv::Mat* m : {&bgr, &big}) {
+    for (int q : {60, 90, 95}) {
+      std::vector<uchar> ref;
+      cv::imencode(".jpg", *m, ref, {cv::IMWRITE_JPEG_QUALITY, q});
+      EXPECT_EQ(encode_jpeg(m->data, m->cols, m->rows, 3, m->step[0], q), std::string(ref.begin(), ref.end())) << q;
+    }
+  }
+  std::vector<uchar> ref;
+  cv::imencode(".jpg", gray, ref, {cv::IMWRITE_JPEG_QUALITY, 90});
+  EXPECT_EQ(encode_jpeg(gray.data, gray.cols, gray.rows, 1, gray.step[0], 90), std::string(ref.begin(), ref.end()));
+  // A view into a bigger picture (row_bytes > width * 3).
+  cv::Mat roi = big(cv::Rect(10, 20, 100, 50));
+  ref.clear();
+  cv::imencode(".jpg", roi, ref, {cv::IMWRITE_JPEG_QUALITY, 90});
+  EXPECT_EQ(encode_jpeg(roi.data, roi.cols, roi.rows, 3, roi.step[0], 90), std::string(ref.begin(), ref.end()));
+
+  cv::Mat bgra;
+  cv::cvtColor(big, bgra, cv::COLOR_BGR2BGRA);
+  bgra.at<cv::Vec4b>(5, 7)[3] = 17;
+  for (const cv::Mat* m : {&bgr, &roi, &gray, &bgra}) {
+    const std::string png = encode_png(m->data, m->cols, m->rows, m->channels(), m->step[0]);
+    cv::Mat back = cv::imdecode(cv::Mat(1, (int)png.size(), CV_8UC1, const_cast<char*>(png.data())), cv::IMREAD_UNCHANGED);
+    ASSERT_EQ(back.type(), m->type()) << m->channels();
+    EXPECT_EQ(cv::norm(back, *m, cv::NORM_INF), 0.0) << m->channels();
+  }
+  // And read_image_rgb reads our PNG (libpng) to the RGB pixels.
+  const std::string p = testing::TempDir() + "/enc.png";
+  write_file_atomic(p, encode_png(bgr.data, bgr.cols, bgr.rows, 3, bgr.step[0]));
+  RgbImage img = read_image_rgb(p);
+  cv::Mat rgb;
+  cv::cvtColor(bgr, rgb, cv::COLOR_BGR2RGB);
+  ASSERT_EQ(img.rgb.size(), rgb.total() * 3);
+  EXPECT_EQ(std::memcmp(img.rgb.data(), rgb.data, img.rgb.size()), 0);
+
+  EXPECT_THROW(encode_jpeg(bgr.data, 0, 10, 3, 30, 90), Error);
+  EXPECT_THROW(encode_jpeg(bgra.data, bgra.cols, bgra.rows, 4, bgra.step[0], 90), Error);
+  EXPECT_THROW(encode_png(bgr.data, bgr.cols, bgr.rows, 3, 10), Error);
 }
