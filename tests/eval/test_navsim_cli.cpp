@@ -143,6 +143,16 @@ TEST(NavsimCli, TrainsPrixTinyAFewSteps) {
   ASSERT_EQ(r.code, 0) << r.out;
   EXPECT_TRUE(fs::exists(out + "/run/checkpoints/final.safetensors")) << r.out;
   EXPECT_NE(r.out.find("validation PDMS"), std::string::npos) << r.out;
+  // ... and plans one of its scenes straight from the logs and the 1920x1080 blobs.
+  const std::string token = expected()["filters"]["navmini_fixture"][2].get<std::string>();
+  r = run_command(prix() + " plan --checkpoint " + out + "/run/checkpoints/final.safetensors --data '" +
+                  source("navmini_fixture") + "' --scene " + token + " --out " + out + "/plan.json");
+  ASSERT_EQ(r.code, 0) << r.out;
+  const json plan = json::parse(prix::read_file(out + "/plan.json"));
+  EXPECT_EQ(plan["scene"].get<std::string>(), token) << plan.dump();
+  const std::string dump = plan.dump();
+  EXPECT_EQ(dump.find("null"), std::string::npos) << dump;  // finite poses
+  EXPECT_NE(dump.find("poses"), std::string::npos) << dump;
 }
 
 TEST(NavsimCli, BadSpecsAreOneClearError) {
