@@ -20,6 +20,8 @@ prix::app::Verb v("train", prix::app::tensor_verb_help("train"), [](CLI::App& su
   sub.add_option("--epochs", o->epochs, "override the recipe's epoch count");
   sub.add_option("--train-split", o->train_split, "training split")->capture_default_str();
   sub.add_option("--val-split", o->val_split, "validation split")->capture_default_str();
+  sub.add_option("--dist-timeout", o->dist_timeout_s,
+                 "seconds ranks wait for each other at start (WORLD_SIZE > 1; then one error line, exit 1)")->capture_default_str();
   return std::function<int()>([o, seed, so]() -> int {
     o->model_config = prix::app::resolve_model_config(o->model_config);
     o->has_seed = so->count() > 0;

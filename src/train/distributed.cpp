@@ -7,9 +7,13 @@
 #include <torch/csrc/distributed/c10d/TCPStore.hpp>
 #include <torch/torch.h>
 
+#include <condition_variable>
+#include <cstdio>
 #include <cstdlib>
 #include <map>
+#include <mutex>
 #include <random>
+#include <thread>
 
 #include "prix/core/error.h"
 
@@ -28,6 +32,58 @@ int env_int(const char* name, int def, int lo, int hi) {
 }
 
 bool is_loopback(const std::string& a) { return a == "localhost" || a.rfind("127.", 0) == 0 || a == "::1"; }
+
+uint64_t fnv1a(const std::string& s) {
+  uint64_t h = 1469598103934665603ull;
+  for (unsigned char c : s) h = (h ^ c) * 1099511628211ull;
+  return h;
+}
+
+// Gives up a rendezvous that outlives its timeout, whatever TCPStore and Gloo do inside (their
+// own timeouts add up and were seen waiting > 7 min for a 5-min setting): one line, exit 1.
+class RendezvousWatchdog {
+ public:
+  RendezvousWatchdog(std::chrono::milliseconds timeout, std::string what) : what_(std::move(what)) {
+    thread_ = std::thread([this, timeout] {
+      std::unique_lock<std::mutex> l(mu_);
+      if (!cv_.wait_for(l, timeout + std::chrono::seconds(2), [this] { return done_; })) {
+        std::fprintf(stderr, "prix: error: distributed: %s: gave up after %.0f s (--dist-timeout)\n", what_.c_str(),
+                     std::chrono::duration<double>(timeout).count());
+        std::fflush(stderr);
+        std::_Exit(1);
+      }
+    });
+  }
+  ~RendezvousWatchdog() {
+    {
+      std::lock_guard<std::mutex> l(mu_);
+      done_ = true;
+    }
+    cv_.notify_all();
+    thread_.join();
+  }
+
+ private:
+  std::string what_;
+  std::mutex mu_;
+  std::condition_variable cv_;
+  bool done_ = false;
+  std::thread thread_;
+};
+
+// Runs a collective's wait; a failure (a rank died, or ranks issued different collectives) is a
+// prix::Error naming the operation, never an abort.
+template <class F>
+void collective(const char* op, const DistEnv& env, F&& f) {
+  try {
+    f();
+  } catch (const std::exception& e) {
+    std::string m = e.what();
+    if (const size_t nl = m.find('\n'); nl != std::string::npos) m = m.substr(0, nl);
+    throw Error(std::string("distributed: ") + op + " failed on rank " + std::to_string(env.rank) + "/" +
+                std::to_string(env.world_size) + " (another rank stopped or ran different steps): " + m);
+  }
+}
 
 }  // namespace
 
@@ -55,6 +111,12 @@ std::shared_ptr<Distributed> Distributed::init(const DistEnv& env, std::chrono::
   if (env.world_size <= 1) return d;
   if (env.rank < 0 || env.rank >= env.world_size)
     throw Error("distributed: RANK " + std::to_string(env.rank) + " outside [0, " + std::to_string(env.world_size) + ")");
+  const std::string what = "rank " + std::to_string(env.rank) + "/" + std::to_string(env.world_size) + " waiting for " +
+                          (env.rank == 0 ? std::to_string(env.world_size - 1) + " more rank(s) to join at "
+                                         : std::string("rank 0's store at ")) +
+                          env.master_addr + ":" + std::to_string(env.master_port);
+  std::fprintf(stderr, "[prix] distributed: %s (up to %.0f s)\n", what.c_str(), std::chrono::duration<double>(timeout).count());
+  RendezvousWatchdog watchdog(timeout, what);
   try {
     c10d::TCPStoreOptions so;
     so.port = static_cast<std::uint16_t>(env.master_port);
@@ -89,7 +151,7 @@ void Distributed::all_reduce_mean(std::vector<torch::Tensor>& tensors) {
     std::vector<torch::Tensor> buf = {torch::cat(flat)};
     c10d::AllreduceOptions o;
     o.reduceOp = c10d::ReduceOp::SUM;  // Gloo has no AVG
-    impl_->pg->allreduce(buf, o)->wait();
+    collective("all-reduce", env_, [&] { impl_->pg->allreduce(buf, o)->wait(); });
     buf[0].div_(static_cast<double>(world_size()));
     int64_t off = 0;
     for (size_t i : idx) {
@@ -120,7 +182,7 @@ void Distributed::broadcast_module(torch::nn::Module& module, int root) {
     std::vector<torch::Tensor> buf = {t.detach().to(torch::kCPU).contiguous()};
     c10d::BroadcastOptions o;
     o.rootRank = root;
-    impl_->pg->broadcast(buf, o)->wait();
+    collective("broadcast", env_, [&] { impl_->pg->broadcast(buf, o)->wait(); });
     t.copy_(buf[0]);
   }
 }
@@ -134,7 +196,33 @@ double Distributed::mean(double value) {
 
 void Distributed::barrier() {
   if (!active()) return;
-  impl_->pg->barrier()->wait();
+  collective("barrier", env_, [&] { impl_->pg->barrier()->wait(); });
+}
+
+void Distributed::check_same(const std::vector<std::pair<std::string, std::string>>& named_inputs) {
+  if (!active() || named_inputs.empty()) return;
+  torch::NoGradGuard ng;
+  const int64_t n = static_cast<int64_t>(named_inputs.size());
+  auto lo = torch::empty({n}, torch::kLong), hi = torch::empty({n}, torch::kLong);
+  for (int64_t i = 0; i < n; ++i) {
+    const int64_t h = static_cast<int64_t>(fnv1a(named_inputs[i].second));
+    lo[i] = h;
+    hi[i] = h;
+  }
+  std::vector<torch::Tensor> a = {lo}, b = {hi};
+  c10d::AllreduceOptions omin, omax;
+  omin.reduceOp = c10d::ReduceOp::MIN;
+  omax.reduceOp = c10d::ReduceOp::MAX;
+  collective("input check", env_, [&] {
+    impl_->pg->allreduce(a, omin)->wait();
+    impl_->pg->allreduce(b, omax)->wait();
+  });
+  std::string differ;
+  for (int64_t i = 0; i < n; ++i)
+    if (a[0][i].item<int64_t>() != b[0][i].item<int64_t>()) differ += (differ.empty() ? "" : ", ") + named_inputs[i].first;
+  if (!differ.empty())
+    throw Error("distributed: the " + std::to_string(world_size()) + " ranks were started with different inputs: " + differ +
+                " (every rank needs the same recipe, model, data split, anchors and prix build)");
 }
 
 DistributedSampler::DistributedSampler(size_t n, int rank, int world_size, bool shuffle, uint64_t seed, bool drop_last)

@@ -6,6 +6,7 @@
 #include <fstream>
 
 #include "prix/core/atomic_file.h"
+#include "prix/core/build_info.h"
 #include "prix/core/error.h"
 #include "prix/core/log.h"
 #include "prix/data/loader.h"
@@ -82,7 +83,9 @@ TrainRunResult run_training(const TrainRunOptions& opt) {
     tcfg = TrainConfig::from_string(tcfg.to_yaml(), opt.train_config + " with --epochs " + std::to_string(opt.epochs));
   }
   const int threads = set_threads(opt.threads);
-  auto dist = Distributed::from_env();
+  if (!(opt.dist_timeout_s > 0) || opt.dist_timeout_s > 86400)
+    throw Error("train: --dist-timeout " + std::to_string(opt.dist_timeout_s) + " must be in (0, 86400] seconds");
+  auto dist = Distributed::from_env(std::chrono::milliseconds(static_cast<int64_t>(opt.dist_timeout_s * 1000)));
   // One writer per run folder (rank 0 writes everything).
   std::unique_ptr<RunLock> lock;
   if (dist->is_main()) lock = std::make_unique<RunLock>(opt.out_dir);
@@ -121,7 +124,21 @@ TrainRunResult run_training(const TrainRunOptions& opt) {
     anchors = a;
     if (dist->is_main()) log_info("anchors from " + tcfg.anchors);
   }
-  if (dist->active()) dist->broadcast_module(*m);
+  if (dist->active()) {
+    // Ranks started with different inputs would train apart (or stop in a collective after an
+    // epoch, having written a checkpoint as if all were well): refuse before the first one.
+    std::string anchor_bytes = "none";
+    if (anchors.defined()) {
+      auto a = anchors.contiguous().to(torch::kCPU);
+      anchor_bytes.assign(static_cast<const char*>(a.data_ptr()), a.nbytes());
+    }
+    dist->check_same({{"training recipe", tcfg.to_yaml()},
+                      {"model config", mcfg.to_yaml()},
+                      {"anchors", anchor_bytes},
+                      {"prix build (git revision)", build_git_revision()},
+                      {"resume", opt.resume ? "yes" : "no"}});
+    dist->broadcast_module(*m);
+  }
   const bool with_camera = !m->is_ego_status_mlp();
   auto spec = infer::feature_spec_for(mcfg);
   const auto source = data::open_scene_source(opt.data);
@@ -143,6 +160,15 @@ TrainRunResult run_training(const TrainRunOptions& opt) {
     } catch (const Error& e) {
       log_warn(std::string("no validation: ") + e.what());
     }
+  }
+  if (dist->active()) {
+    auto joined = [](const std::vector<std::string>& v) {
+      std::string s = std::to_string(v.size()) + ":";
+      for (auto& t : v) s += t + "\n";
+      return s;
+    };
+    dist->check_same({{"training split (" + opt.train_split + ": its scene tokens)", joined(train_ds.tokens())},
+                      {"validation split (" + opt.val_split + ")", val_ds ? joined(val_ds->tokens()) : std::string("none")}});
   }
   make_dirs(opt.out_dir);
   if (dist->is_main()) {

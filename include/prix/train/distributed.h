@@ -5,6 +5,11 @@
 //   WORLD_SIZE (default 1), RANK (default 0), LOCAL_RANK (default RANK), MASTER_ADDR (default
 //   127.0.0.1), MASTER_PORT (default 29500); GLOO_SOCKET_IFNAME picks the network interface.
 //
+// Failure is never silent and never an abort: the rendezvous says what it waits for and gives up
+// after the timeout (`prix train --dist-timeout`, one error line, exit 1, whatever the store and
+// Gloo do inside); a collective that fails (a rank died or diverged) throws prix::Error on the
+// rank that sees it; check_same() refuses ranks started with different inputs before any step.
+//
 // Rank 0 hosts the c10d TCPStore. Every rank must issue the same collectives in the same order.
 // With WORLD_SIZE 1 no process group is made and every collective is a no-op, so single-process
 // code paths are the same code.
@@ -35,7 +40,9 @@ class Distributed {
   // Joins the group (blocks until all world_size ranks arrive or timeout expires).
   static std::shared_ptr<Distributed> init(const DistEnv& env,
                                            std::chrono::milliseconds timeout = std::chrono::minutes(5));
-  static std::shared_ptr<Distributed> from_env() { return init(DistEnv::from_env()); }
+  static std::shared_ptr<Distributed> from_env(std::chrono::milliseconds timeout = std::chrono::minutes(5)) {
+    return init(DistEnv::from_env(), timeout);
+  }
   ~Distributed();
 
   int rank() const { return env_.rank; }
@@ -54,6 +61,10 @@ class Distributed {
   void broadcast_module(torch::nn::Module& module, int root = 0);
   double mean(double value);  // mean of a scalar over ranks (for logging)
   void barrier();
+  // Every rank passes the same named inputs (recipe, model config, split tokens, anchors, code
+  // revision ...); throws prix::Error on every rank, naming the inputs that differ between ranks,
+  // when any does. One collective (64-bit hashes, min and max over ranks).
+  void check_same(const std::vector<std::pair<std::string, std::string>>& named_inputs);
 
  private:
   Distributed() = default;

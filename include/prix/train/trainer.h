@@ -26,6 +26,8 @@ struct TrainRunOptions {
   // --resume with a recipe or model config different from the run's: refused unless forced (the
   // change is then recorded in the run folder's forced_resumes.log).
   bool force = false;
+  // Distributed rendezvous timeout (WORLD_SIZE > 1): how long ranks wait for each other at start.
+  double dist_timeout_s = 300;
 };
 
 struct ValidationScore {
