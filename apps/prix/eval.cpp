@@ -240,7 +240,7 @@ int eval_nuscenes_data(const Opts& o) {
 prix::app::Verb v("eval", "score agents with PDMS / EPDMS / nuScenes", [](CLI::App& sub) {
   auto o = std::make_shared<Opts>();
   sub.add_option("--cases", o->cases, "folder (or file) of golden cases: navsim-case/1 or nuscenes-plan-case/1");
-  sub.add_option("--data", o->data, "scene source: world:DIR, a dataset folder or nuscenes:ROOT[,version=v1.0-mini] (navsim: to come)");
+  sub.add_option("--data", o->data, "scene source: world:DIR (or a dataset folder), navsim:ROOT[,split=,filter=,maps=] or nuscenes:ROOT[,version=v1.0-mini]");
   sub.add_option("--split", o->split, "split to score (with --data)")->capture_default_str();
   sub.add_option("--agent", o->agent, "expert | constant-velocity | pdm-closed | checkpoint:WEIGHTS | FILE (.safetensors / .json); default with --cases: the case's own trajectory");
   sub.add_option("--metric", o->metric, "pdms | epdms | nuscenes (default: pdms; nuscenes for nuScenes cases)");
