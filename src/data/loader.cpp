@@ -7,6 +7,7 @@
 
 #include "prix/core/atomic_file.h"
 #include "prix/core/error.h"
+#include "prix/core/hash.h"
 #include "prix/data/builders.h"
 #include "prix/torchutil/tensor_io.h"
 
@@ -14,11 +15,6 @@ namespace prix::data {
 
 namespace {
 constexpr int kCacheVersion = 1;
-uint64_t fnv1a(const std::string& s) {
-  uint64_t h = 1469598103934665603ull;
-  for (unsigned char c : s) h = (h ^ c) * 1099511628211ull;
-  return h;
-}
 }  // namespace
 
 SceneDataset::SceneDataset(scene::SceneSourcePtr source, std::string split, FeatureSpec spec, bool with_camera, std::string cache_dir)
@@ -35,7 +31,7 @@ std::string SceneDataset::fingerprint() const {
     << spec_.bev_rows << "x" << spec_.bev_cols << "@" << spec_.bev_pixel_m << " r" << spec_.bev_radius_m << " a"
     << spec_.num_agents << "@" << spec_.agent_range_m << " t" << spec_.num_poses;
   char buf[32];
-  std::snprintf(buf, sizeof buf, "%016llx", (unsigned long long)fnv1a(o.str()));
+  std::snprintf(buf, sizeof buf, "%016llx", (unsigned long long)fnv1a_64(o.str()));
   return buf;
 }
 

@@ -26,9 +26,6 @@ std::string env_or(const char* name, const std::string& fallback) {
 const std::pair<const char*, const char*> kFrontCameras[] = {{"CAM_L0", "cam_l0"}, {"CAM_F0", "cam_f0"}, {"CAM_R0", "cam_r0"}};
 constexpr int kNuplanImageWidth = 1920, kNuplanImageHeight = 1080;
 
-// NAVSIM's normalize_angle (pdm_geometry_utils): arctan2(sin a, cos a).
-double normalize_angle(double a) { return std::atan2(std::sin(a), std::cos(a)); }
-
 }  // namespace
 
 NavsimSpec parse_navsim_spec(const std::string& rest) {
@@ -129,8 +126,9 @@ Scene navsim_scene(const std::vector<NavsimFrame>& frames, int start, const Navs
       ag.token = an.track_token;
       ag.category = an.name;
       const double lx = an.box[0], ly = an.box[1];
-      const double hd = normalize_angle(an.box[6] + e.rear_axle.heading);
-      ag.box.center = {lx * cs - ly * sn + e.rear_axle.x, lx * sn + ly * cs + e.rear_axle.y, normalize_angle(hd)};
+      // NAVSIM's normalize_angle (arctan2(sin a, cos a)) = geom::wrap_angle, applied twice as there.
+      const double hd = geom::wrap_angle(an.box[6] + e.rear_axle.heading);
+      ag.box.center = {lx * cs - ly * sn + e.rear_axle.x, lx * sn + ly * cs + e.rear_axle.y, geom::wrap_angle(hd)};
       ag.box.length = an.box[3];
       ag.box.width = an.box[4];
       ag.height = an.box[5];
@@ -159,8 +157,12 @@ Scene navsim_scene(const std::vector<NavsimFrame>& frames, int start, const Navs
     sc.map.name = cur.map_location;
   }
 
-  const auto l2e_r = navsim_quaternion_matrix(cur.lidar2ego_rotation);
-  const auto& l2e_t = cur.lidar2ego_translation;
+  Rigid3 lidar_to_ego;
+  {
+    const auto r = navsim_quaternion_matrix(cur.lidar2ego_rotation);
+    std::copy(r.begin(), r.end(), lidar_to_ego.rotation);
+    std::copy(cur.lidar2ego_translation.begin(), cur.lidar2ego_translation.end(), lidar_to_ego.translation);
+  }
   for (auto& [channel, name] : kFrontCameras) {
     const NavsimCameraInfo* info = nullptr;
     for (auto& c : cur.cams)
@@ -175,16 +177,12 @@ Scene navsim_scene(const std::vector<NavsimFrame>& frames, int start, const Navs
     cam.fy = info->intrinsic[4];
     cam.cy = info->intrinsic[5];
     // camera -> ego = lidar2ego * sensor2lidar.
-    const auto& R = info->sensor2lidar_rotation;
-    const auto& t = info->sensor2lidar_translation;
-    for (int r = 0; r < 3; ++r) {
-      for (int c = 0; c < 3; ++c) {
-        double s = 0;
-        for (int k = 0; k < 3; ++k) s += l2e_r[3 * r + k] * R[3 * k + c];
-        cam.rotation[3 * r + c] = s;
-      }
-      cam.translation[r] = l2e_r[3 * r] * t[0] + l2e_r[3 * r + 1] * t[1] + l2e_r[3 * r + 2] * t[2] + l2e_t[r];
-    }
+    Rigid3 sensor_to_lidar;
+    std::copy(info->sensor2lidar_rotation.begin(), info->sensor2lidar_rotation.end(), sensor_to_lidar.rotation);
+    std::copy(info->sensor2lidar_translation.begin(), info->sensor2lidar_translation.end(), sensor_to_lidar.translation);
+    const Rigid3 cam_to_ego = sensor_to_lidar.then(lidar_to_ego);
+    std::copy(std::begin(cam_to_ego.rotation), std::end(cam_to_ego.rotation), cam.rotation);
+    std::copy(std::begin(cam_to_ego.translation), std::end(cam_to_ego.translation), cam.translation);
     cam.image_path = blobs_dir + "/" + info->data_path;
     if (with_images) {
       if (!file_exists(cam.image_path)) throw FileError(cam.image_path, "missing " + std::string(channel) + " image of scene " + cur.token);

@@ -16,6 +16,7 @@
 #include <thread>
 
 #include "prix/core/error.h"
+#include "prix/core/hash.h"
 
 namespace prix::train {
 namespace {
@@ -32,12 +33,6 @@ int env_int(const char* name, int def, int lo, int hi) {
 }
 
 bool is_loopback(const std::string& a) { return a == "localhost" || a.rfind("127.", 0) == 0 || a == "::1"; }
-
-uint64_t fnv1a(const std::string& s) {
-  uint64_t h = 1469598103934665603ull;
-  for (unsigned char c : s) h = (h ^ c) * 1099511628211ull;
-  return h;
-}
 
 // Gives up a rendezvous that outlives its timeout, whatever TCPStore and Gloo do inside (their
 // own timeouts add up and were seen waiting > 7 min for a 5-min setting): one line, exit 1.
@@ -205,7 +200,7 @@ void Distributed::check_same(const std::vector<std::pair<std::string, std::strin
   const int64_t n = static_cast<int64_t>(named_inputs.size());
   auto lo = torch::empty({n}, torch::kLong), hi = torch::empty({n}, torch::kLong);
   for (int64_t i = 0; i < n; ++i) {
-    const int64_t h = static_cast<int64_t>(fnv1a(named_inputs[i].second));
+    const int64_t h = static_cast<int64_t>(fnv1a_64(named_inputs[i].second));
     lo[i] = h;
     hi[i] = h;
   }

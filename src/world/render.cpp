@@ -7,6 +7,7 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "prix/core/hash.h"
 #include "prix/geom/polygon.h"
 #include "prix/geom/polyline.h"
 #include "prix/geom/se2.h"
@@ -177,11 +178,7 @@ Face side_quad(const geom::OrientedBox& b, int side, double u0, double u1, doubl
   return f;
 }
 
-uint64_t hash_str(const std::string& s) {
-  uint64_t h = 1469598103934665603ull;
-  for (char c : s) h = (h ^ (uint8_t)c) * 1099511628211ull;
-  return h;
-}
+uint64_t hash_str(const std::string& s) { return fnv1a_64(s); }
 
 const Rgb kCarColours[] = {{200, 200, 205}, {30, 30, 35},  {150, 20, 25},  {20, 45, 110}, {235, 235, 235},
                            {110, 115, 120}, {60, 90, 60},  {180, 140, 40}, {90, 30, 30},  {70, 100, 150},

@@ -10,6 +10,7 @@
 #include <limits>
 
 #include "../common/run_command.h"
+#include "../common/fixture_python.h"
 #include "prix/core/atomic_file.h"
 #include "prix/core/error.h"
 #include "prix/io/pickle.h"
@@ -22,21 +23,13 @@ namespace fs = std::filesystem;
 using K = Value::Kind;
 
 namespace {
-#ifdef PRIX_PYTHON
-const std::string kPython = PRIX_PYTHON;
-#else
-const std::string kPython = "/usr/bin/python3";
-#endif
+const std::string& kPython = test_support::fixture_python();
+using test_support::python_has_numpy;
 
 fs::path tmp_dir() {
   fs::path d = fs::temp_directory_path() / ("prix_pickle_writer_" + std::to_string(::getpid()));
   fs::create_directories(d);
   return d;
-}
-
-bool python_has_numpy() {
-  static const bool ok = test_support::run_command(kPython + " -c 'import numpy'").code == 0;
-  return ok;
 }
 
 // Runs `code` in Python with `data` = the pickle's bytes and `np` imported; passes when it prints "ok".
