@@ -7,6 +7,8 @@ checkpoint_every_epochs: 1
 log_every_steps: 10
 max_steps_per_epoch: 0
 mixed_precision: false
+sync_batchnorm: false   # several processes: BatchNorm statistics over the global batch (docs/training.md)
+per_sample_rng: true    # noise / timesteps / dropout per sample, the same at any world size
 anchors: ""
 optimizer:
   lr: 1.0e-5

@@ -24,6 +24,8 @@ checkpoint_every_epochs: 1
 log_every_steps: 5
 max_steps_per_epoch: 0
 mixed_precision: false
+sync_batchnorm: false   # several processes: BatchNorm statistics over the global batch (docs/training.md)
+per_sample_rng: true    # noise / timesteps / dropout per sample, the same at any world size
 diffusion_t_max: 11
 anchors: ""
 optimizer:

@@ -12,8 +12,8 @@ CartAttentionImpl::CartAttentionImpl(int64_t d, int64_t h, double p) : heads(h) 
   k = register_module("k", torch::nn::Linear(d, d));
   v = register_module("v", torch::nn::Linear(d, d));
   proj = register_module("proj", torch::nn::Linear(d, d));
-  attn_drop = register_module("attn_drop", torch::nn::Dropout(p));
-  resid_drop = register_module("resid_drop", torch::nn::Dropout(p));
+  attn_drop = register_module("attn_drop", Dropout(p));
+  resid_drop = register_module("resid_drop", Dropout(p));
 }
 
 torch::Tensor CartAttentionImpl::forward(const torch::Tensor& x) {
@@ -32,7 +32,7 @@ CartBlockImpl::CartBlockImpl(int64_t d, int64_t h, int64_t r, double p) {
   attn = register_module("attn", CartAttention(d, h, p));
   ln2 = register_module("ln2", torch::nn::LayerNorm(torch::nn::LayerNormOptions({d})));
   mlp = register_module("mlp", torch::nn::Sequential(torch::nn::Linear(d, r * d), torch::nn::ReLU(),
-                                                     torch::nn::Linear(r * d, d), torch::nn::Dropout(p)));
+                                                     torch::nn::Linear(r * d, d), Dropout(p)));
 }
 
 torch::Tensor CartBlockImpl::forward(torch::Tensor x) {
@@ -43,7 +43,7 @@ torch::Tensor CartBlockImpl::forward(torch::Tensor x) {
 
 CartImpl::CartImpl(int64_t d, int64_t tokens, int64_t nblocks, int64_t h, int64_t r, double p) {
   pos_emb = register_parameter("pos_emb", torch::zeros({1, tokens, d}));
-  drop = register_module("drop", torch::nn::Dropout(p));
+  drop = register_module("drop", Dropout(p));
   blocks = register_module("blocks", torch::nn::ModuleList());
   for (int64_t i = 0; i < nblocks; ++i) blocks->push_back(CartBlock(d, h, r, p));
   ln_f = register_module("ln_f", torch::nn::LayerNorm(torch::nn::LayerNormOptions({d})));

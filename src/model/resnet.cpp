@@ -6,6 +6,7 @@
 #include <torch/nn/modules/pooling.h>
 
 #include "prix/core/error.h"
+#include "prix/torchutil/sync_batchnorm.h"
 
 namespace prix::model {
 
@@ -52,14 +53,21 @@ torch::Tensor ResNetBlockImpl::forward(const torch::Tensor& x) {
     auto sc = downsample ? downsample[0]->as<torch::nn::Conv2dImpl>()->forward(x) : x;
     return torch::relu(y.add_(sc));
   }
-  auto y = torch::relu(bn1(conv1(x)));
+  // torchutil::batch_norm: the module's own forward unless the trainer synchronises statistics
+  // across processes (SyncBN).
+  using torchutil::batch_norm;
+  auto y = torch::relu(batch_norm(bn1, conv1(x)));
   if (bottleneck) {
-    y = torch::relu(bn2(conv2(y)));
-    y = bn3(conv3(y));
+    y = torch::relu(batch_norm(bn2, conv2(y)));
+    y = batch_norm(bn3, conv3(y));
   } else {
-    y = bn2(conv2(y));
+    y = batch_norm(bn2, conv2(y));
   }
-  auto sc = downsample ? downsample->forward(x) : x;
+  torch::Tensor sc = x;
+  if (downsample) {
+    torch::nn::BatchNorm2d dbn(std::dynamic_pointer_cast<torch::nn::BatchNorm2dImpl>(downsample->ptr(1)));
+    sc = batch_norm(dbn, downsample[0]->as<torch::nn::Conv2dImpl>()->forward(x));
+  }
   return torch::relu(y + sc);
 }
 
@@ -120,7 +128,7 @@ ResNetEncoderImpl::ResNetEncoderImpl(const std::string& arch, int64_t w) {
 torch::Tensor ResNetEncoderImpl::forward_stage(int stage, const torch::Tensor& x) {
   switch (stage) {
     case 0: {
-      auto y = torch::relu(folded ? conv1(x) : bn1(conv1(x)));
+      auto y = torch::relu(folded ? conv1(x) : torchutil::batch_norm(bn1, conv1(x)));
       y = torch::max_pool2d(y, {3, 3}, {2, 2}, {1, 1});
       return layer1->forward(y);
     }

@@ -8,6 +8,8 @@
 
 #include <cmath>
 
+#include "prix/torchutil/sample_rng.h"
+
 namespace prix::model {
 
 namespace F = torch::nn::functional;
@@ -17,7 +19,7 @@ using torch::indexing::Slice;
 GridSampleCrossBEVAttentionImpl::GridSampleCrossBEVAttentionImpl(int64_t d, int64_t num_points, double p) {
   attention_weights = register_module("attention_weights", torch::nn::Linear(d, num_points));
   output_proj = register_module("output_proj", torch::nn::Linear(d, d));
-  dropout = register_module("dropout", torch::nn::Dropout(p));
+  dropout = register_module("dropout", Dropout(p));
   value_proj = register_module("value_proj", torch::nn::Sequential(
                                                  torch::nn::Conv2d(torch::nn::Conv2dOptions(d, d, 3).padding(1)),
                                                  torch::nn::ReLU()));
@@ -61,8 +63,8 @@ DiffDecoderLayerImpl::DiffDecoderLayerImpl(const ModelConfig& c) : num_poses(c.n
   plan_reg_branch = td->register_module(
       "plan_reg_branch", torch::nn::Sequential(torch::nn::Linear(E, E), torch::nn::ReLU(), torch::nn::Linear(E, E),
                                                torch::nn::ReLU(), torch::nn::Linear(E, c.num_poses * 3)));
-  dropout = register_module("dropout", torch::nn::Dropout(c.diff_dropout));
-  dropout1 = register_module("dropout1", torch::nn::Dropout(c.diff_dropout));
+  dropout = register_module("dropout", Dropout(c.diff_dropout));
+  dropout1 = register_module("dropout1", Dropout(c.diff_dropout));
   torch::NoGradGuard g;  // bias_init_with_prob(0.01) on the classification output
   plan_cls_branch[6]->as<torch::nn::LinearImpl>()->bias.fill_(-std::log((1 - 0.01) / 0.01));
 }
@@ -137,8 +139,8 @@ HeadOutput DiffusionTrajectoryHeadImpl::forward_train(const HeadInputs& in, cons
   auto anchors = plan_anchor.unsqueeze(0).repeat({B, 1, 1, 1});
   auto x0 = normalize_xy(anchors);
   auto t = t_override.defined() ? t_override.to(torch::kLong)
-                                : torch::randint(0, 50, {B}, torch::TensorOptions().dtype(torch::kLong).device(x0.device()));
-  auto eps = noise_override.defined() ? noise_override : torch::randn(x0.sizes(), x0.options());
+                                : torchutil::randint(50, {B}, torch::TensorOptions().dtype(torch::kLong).device(x0.device()));
+  auto eps = noise_override.defined() ? noise_override : torchutil::randn(x0.sizes(), x0.options());
   TORCH_CHECK(eps.sizes() == x0.sizes(), "noise must be ", x0.sizes(), ", got ", eps.sizes());
   auto pts = denormalize_xy(schedule.add_noise(x0, eps, t).clamp(-1, 1));
   auto f = trajectory_features(pts);

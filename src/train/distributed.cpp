@@ -135,7 +135,22 @@ std::shared_ptr<Distributed> Distributed::init(const DistEnv& env, std::chrono::
   return d;
 }
 
-void Distributed::all_reduce_mean(std::vector<torch::Tensor>& tensors) {
+void Distributed::all_reduce_mean(std::vector<torch::Tensor>& tensors) { all_reduce(tensors, true); }
+void Distributed::all_reduce_sum(std::vector<torch::Tensor>& tensors) { all_reduce(tensors, false); }
+
+void Distributed::average_batchnorm_buffers(torch::nn::Module& module) {
+  if (!active()) return;
+  std::vector<torch::Tensor> stats;
+  for (auto& item : module.named_buffers(true)) {
+    const std::string& name = item.key();
+    const auto dot = name.rfind('.');
+    const std::string leaf = dot == std::string::npos ? name : name.substr(dot + 1);
+    if (leaf == "running_mean" || leaf == "running_var") stats.push_back(item.value());
+  }
+  all_reduce_mean(stats);
+}
+
+void Distributed::all_reduce(std::vector<torch::Tensor>& tensors, bool mean) {
   if (!active() || tensors.empty()) return;
   torch::NoGradGuard ng;
   std::map<c10::ScalarType, std::vector<size_t>> by_type;
@@ -147,7 +162,7 @@ void Distributed::all_reduce_mean(std::vector<torch::Tensor>& tensors) {
     c10d::AllreduceOptions o;
     o.reduceOp = c10d::ReduceOp::SUM;  // Gloo has no AVG
     collective("all-reduce", env_, [&] { impl_->pg->allreduce(buf, o)->wait(); });
-    buf[0].div_(static_cast<double>(world_size()));
+    if (mean) buf[0].div_(static_cast<double>(world_size()));
     int64_t off = 0;
     for (size_t i : idx) {
       const int64_t n = tensors[i].numel();

@@ -8,12 +8,14 @@
 #include <filesystem>
 #include <fstream>
 #include <mutex>
+#include <optional>
 #include <sstream>
 
 #include "prix/core/atomic_file.h"
 #include "prix/core/error.h"
 #include "prix/core/log.h"
 #include "prix/core/progress.h"
+#include "prix/torchutil/sample_rng.h"
 #include "prix/train/checkpoint.h"
 
 namespace prix::train {
@@ -119,6 +121,10 @@ LoopResult train_loop(torch::nn::Module& model, TrainOptimizer& opt, Distributed
   for (auto& [n, p] : opt.params()) params.push_back(p);
   std::string current_ckpt = last;
   auto save = [&](int64_t epoch_field, int64_t batch_in_epoch) {
+    // Every rank gets here at the same steps. Without SyncBN each rank's BatchNorm running
+    // statistics come from its own batches: save their mean over ranks (with SyncBN they are
+    // equal already and the mean changes nothing).
+    dist.average_batchnorm_buffers(model);
     if (!main) return;
     char name[64];
     std::snprintf(name, sizeof name, "step_%09lld.safetensors", static_cast<long long>(opt.steps()));
@@ -167,10 +173,17 @@ LoopResult train_loop(torch::nn::Module& model, TrainOptimizer& opt, Distributed
     for (int64_t b = skip; b < nb; ++b) {
       const auto ids = batch(b);
       if (hooks.prefetch && b + 1 < nb) hooks.prefetch(batch(b + 1));
-      LossTerms terms = hooks.compute(ids);
-      if (!terms.total.defined() || terms.total.dim() != 0)
-        throw Error("train_loop: the compute hook must return a scalar total loss");
-      terms.total.backward();
+      LossTerms terms;
+      {
+        std::vector<uint64_t> keys;
+        for (size_t i : ids) keys.push_back(torchutil::sample_key(o.seed, epoch, i));
+        std::optional<torchutil::SampleRngScope> rng;
+        if (o.per_sample_rng) rng.emplace(std::move(keys));
+        terms = hooks.compute(ids);
+        if (!terms.total.defined() || terms.total.dim() != 0)
+          throw Error("train_loop: the compute hook must return a scalar total loss");
+        terms.total.backward();
+      }
       const auto named = terms.named();
       if (names.empty()) {
         for (auto& [n, v] : named) names.push_back(n);

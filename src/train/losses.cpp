@@ -89,7 +89,8 @@ TrajectoryLoss trajectory_loss(const std::vector<torch::Tensor>& layer_modes,
 }
 
 AgentLoss agent_loss(const torch::Tensor& pred_states, const torch::Tensor& pred_logits,
-                     const torch::Tensor& gt_states, const torch::Tensor& gt_valid, const LossConfig& cfg) {
+                     const torch::Tensor& gt_states, const torch::Tensor& gt_valid, const LossConfig& cfg,
+                     double box_normalizer) {
   TORCH_CHECK(pred_states.dim() == 3 && pred_states.size(2) == 5, "agent_loss: pred_states must be [B,A,5], got ",
               pred_states.sizes());
   TORCH_CHECK(gt_states.dim() == 3 && gt_states.size(2) == 5 && gt_states.size(0) == pred_states.size(0),
@@ -139,7 +140,8 @@ AgentLoss agent_loss(const torch::Tensor& pred_states, const torch::Tensor& pred
   const auto gst = gt_states.to(pred_states.scalar_type()).reshape({B * Ag, 5}).index_select(0, gi);
   const auto plg = pred_logits.reshape({B * Ap}).index_select(0, pi);
   const auto gvl = valid.reshape({B * Ag}).index_select(0, gi);
-  const auto n_valid = torch::clamp_min(valid.sum(), 1.0);
+  const auto n_valid = box_normalizer > 0 ? torch::full({}, box_normalizer, valid.options())
+                                          : torch::clamp_min(valid.sum(), 1.0);
   r.box = ((pst - gst).abs().sum(-1) * gvl).sum() / n_valid;
   r.cls = F::binary_cross_entropy_with_logits(plg, gvl);
   return r;
@@ -167,7 +169,7 @@ model::PrixOutputs as_float32(const model::PrixOutputs& o) {
 }  // namespace
 
 LossTerms compute_losses(const model::PrixOutputs& out_any, const model::PrixTargets& tgt, const torch::Tensor& anchors,
-                         const LossConfig& cfg) {
+                         const LossConfig& cfg, double agent_box_normalizer) {
   const model::PrixOutputs out = as_float32(out_any);
   LossTerms t;
   TORCH_CHECK(tgt.trajectory.defined(), "compute_losses: targets have no trajectory");
@@ -191,7 +193,8 @@ LossTerms compute_losses(const model::PrixOutputs& out_any, const model::PrixTar
   t.bev_semantic = zero;
   if (out.agent_states.defined() && out.agent_labels.defined()) {
     TORCH_CHECK(tgt.agent_states.defined() && tgt.agent_labels.defined(), "compute_losses: agent targets missing");
-    auto al = agent_loss(out.agent_states, out.agent_labels, tgt.agent_states, tgt.agent_labels, cfg);
+    auto al = agent_loss(out.agent_states, out.agent_labels, tgt.agent_states, tgt.agent_labels, cfg,
+                         agent_box_normalizer);
     t.agent_class = al.cls;
     t.agent_box = al.box;
     t.has_agent = true;

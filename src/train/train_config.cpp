@@ -17,6 +17,8 @@ TrainConfig TrainConfig::from_reader(ConfigReader& r) {
   r.get("log_every_steps", c.log_every_steps, 1, imax);
   r.get("max_steps_per_epoch", c.max_steps_per_epoch, 0, imax);
   r.get("mixed_precision", c.mixed_precision);
+  r.get("sync_batchnorm", c.sync_batchnorm);
+  r.get("per_sample_rng", c.per_sample_rng);
   r.get("diffusion_t_max", c.diffusion_t_max, 1, 1000);
   r.get("anchors", c.anchors);
   r.get("encoder_weights", c.encoder_weights);
@@ -116,6 +118,8 @@ std::string TrainConfig::to_yaml() const {
   e << YAML::Key << "log_every_steps" << YAML::Value << log_every_steps;
   e << YAML::Key << "max_steps_per_epoch" << YAML::Value << max_steps_per_epoch;
   e << YAML::Key << "mixed_precision" << YAML::Value << mixed_precision;
+  e << YAML::Key << "sync_batchnorm" << YAML::Value << sync_batchnorm;
+  e << YAML::Key << "per_sample_rng" << YAML::Value << per_sample_rng;
   e << YAML::Key << "diffusion_t_max" << YAML::Value << diffusion_t_max;
   e << YAML::Key << "anchors" << YAML::Value << anchors;
   e << YAML::Key << "encoder_weights" << YAML::Value << encoder_weights;

@@ -4,6 +4,7 @@
 
 #include <chrono>
 #include <fstream>
+#include <optional>
 
 #include "prix/core/atomic_file.h"
 #include "prix/core/build_info.h"
@@ -19,6 +20,8 @@
 #include "prix/model/weights.h"
 #include "prix/torchutil/autocast.h"
 #include "prix/torchutil/runtime.h"
+#include "prix/torchutil/sample_rng.h"
+#include "prix/torchutil/sync_batchnorm.h"
 #include "prix/train/anchors.h"
 #include "prix/train/checkpoint.h"
 #include "prix/train/loop.h"
@@ -187,6 +190,7 @@ TrainRunResult run_training(const TrainRunOptions& opt) {
   lo.log_every_steps = tcfg.log_every_steps;
   lo.max_steps_per_epoch = tcfg.max_steps_per_epoch;
   lo.resume = opt.resume;
+  lo.per_sample_rng = tcfg.per_sample_rng;
   lo.progress = opt.progress && dist->is_main();
   lo.config_yaml = tcfg.to_yaml();
   lo.model_config_yaml = mcfg.to_yaml();
@@ -202,13 +206,18 @@ TrainRunResult run_training(const TrainRunOptions& opt) {
     m->train();
     model::ForwardOptions fo;
     if (tcfg.diffusion_t_max != 50 && m->diffusion_head)
-      fo.timesteps = torch::randint(0, tcfg.diffusion_t_max, {(int64_t)idx.size()}, torch::kLong);
+      fo.timesteps = torchutil::randint(tcfg.diffusion_t_max, {(int64_t)idx.size()}, torch::kLong);
     model::PrixOutputs out;
     {
       AutocastScope amp(b.camera.device(), precision);
       out = m->forward(b.camera, b.status, fo);
     }
-    return compute_losses(out, b.targets, anchors, tcfg.loss);
+    // The agent box loss divides by the valid GT boxes of the batch: over several ranks, by
+    // their mean over ranks (as DETR does), so the sum over ranks is one process's loss.
+    double box_normalizer = 0;
+    if (dist->active() && b.targets.agent_labels.defined())
+      box_normalizer = dist->mean(b.targets.agent_labels.to(torch::kDouble).sum().item<double>());
+    return compute_losses(out, b.targets, anchors, tcfg.loss, box_normalizer);
   };
   hooks.end_of_epoch = [&](int epoch) {
     if (!val_ds || !dist->is_main()) return;
@@ -229,7 +238,16 @@ TrainRunResult run_training(const TrainRunOptions& opt) {
              std::to_string(x.sub["C"]) + "," + std::to_string(x.scenes) + "\n";
     write_file_atomic(opt.out_dir + "/validation.csv", csv);
   };
+  std::optional<torchutil::BatchStatSumScope> sync_bn;
+  if (tcfg.sync_batchnorm && dist->active()) {
+    sync_bn.emplace([d = dist.get()](at::Tensor& t) {
+      std::vector<torch::Tensor> v = {t};
+      d->all_reduce_sum(v);
+    });
+    if (dist->is_main()) log_info("SyncBN: BatchNorm statistics over all " + std::to_string(dist->world_size()) + " processes");
+  }
   auto lr = train_loop(*m, optim, *dist, lo, hooks);
+  sync_bn.reset();
   res.epochs = lr.epochs_done;
   res.steps = lr.steps;
   res.samples_per_s = lr.samples_per_s;

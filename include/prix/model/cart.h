@@ -6,7 +6,7 @@
 #include <torch/nn/module.h>
 #include <torch/nn/modules/container/modulelist.h>
 #include <torch/nn/modules/container/sequential.h>
-#include <torch/nn/modules/dropout.h>
+#include "prix/model/dropout.h"
 #include <torch/nn/modules/linear.h>
 #include <torch/nn/modules/normalization.h>
 #include <torch/nn/pimpl.h>
@@ -18,7 +18,7 @@ class CartAttentionImpl : public torch::nn::Module {
   CartAttentionImpl(int64_t dim, int64_t heads, double pdrop);
   torch::Tensor forward(const torch::Tensor& x);  // [B,T,D]
   torch::nn::Linear q{nullptr}, k{nullptr}, v{nullptr}, proj{nullptr};
-  torch::nn::Dropout attn_drop{nullptr}, resid_drop{nullptr};
+  Dropout attn_drop{nullptr}, resid_drop{nullptr};
   int64_t heads;
 };
 TORCH_MODULE(CartAttention);
@@ -39,7 +39,7 @@ class CartImpl : public torch::nn::Module {
   // x [B,D,h,w] with h*w == tokens -> same shape, recalibrated.
   torch::Tensor forward(const torch::Tensor& x);
   torch::Tensor pos_emb;
-  torch::nn::Dropout drop{nullptr};
+  Dropout drop{nullptr};
   torch::nn::ModuleList blocks{nullptr};
   torch::nn::LayerNorm ln_f{nullptr};
 };

@@ -4,7 +4,7 @@
 #include <torch/nn/module.h>
 #include <torch/nn/modules/container/modulelist.h>
 #include <torch/nn/modules/container/sequential.h>
-#include <torch/nn/modules/dropout.h>
+#include "prix/model/dropout.h"
 #include <torch/nn/modules/linear.h>
 #include <torch/nn/modules/normalization.h>
 #include <torch/nn/pimpl.h>
@@ -46,7 +46,7 @@ class GridSampleCrossBEVAttentionImpl : public torch::nn::Module {
   // f [B,K,E], points [B,K,T,2] metres (x fwd, y left), value = value_proj(G) [B,E,gh,gw]
   torch::Tensor forward(const torch::Tensor& f, const torch::Tensor& points, const torch::Tensor& value);
   torch::nn::Linear attention_weights{nullptr}, output_proj{nullptr};
-  torch::nn::Dropout dropout{nullptr};
+  Dropout dropout{nullptr};
   torch::nn::Sequential value_proj{nullptr};
 };
 TORCH_MODULE(GridSampleCrossBEVAttention);
@@ -64,7 +64,7 @@ class DiffDecoderLayerImpl : public torch::nn::Module {
   torch::nn::LayerNorm norm1{nullptr}, norm2{nullptr}, norm3{nullptr};
   torch::nn::Sequential scale_shift_mlp{nullptr};  // time_modulation.scale_shift_mlp
   torch::nn::Sequential plan_cls_branch{nullptr}, plan_reg_branch{nullptr};  // task_decoder.*
-  torch::nn::Dropout dropout{nullptr}, dropout1{nullptr};
+  Dropout dropout{nullptr}, dropout1{nullptr};
   int64_t num_poses;
 };
 TORCH_MODULE(DiffDecoderLayer);

@@ -54,6 +54,11 @@ class Distributed {
   // In-place mean over ranks (sum / world_size). Tensors are packed into one flat buffer per
   // dtype so a model's gradients take one collective.
   void all_reduce_mean(std::vector<torch::Tensor>& tensors);
+  // In-place sum over ranks, packed the same way.
+  void all_reduce_sum(std::vector<torch::Tensor>& tensors);
+  // Replaces every BatchNorm running_mean / running_var of module by its mean over ranks (the
+  // statistics each rank gathered from its own batches when BN is not synchronised).
+  void average_batchnorm_buffers(torch::nn::Module& module);
   // Averages the gradients of params (an undefined grad counts as zeros and is materialised so
   // every rank sends the same layout).
   void all_reduce_gradients(const std::vector<torch::Tensor>& params);
@@ -68,6 +73,7 @@ class Distributed {
 
  private:
   Distributed() = default;
+  void all_reduce(std::vector<torch::Tensor>& tensors, bool mean);
   struct Impl;
   DistEnv env_;
   std::unique_ptr<Impl> impl_;

@@ -37,8 +37,12 @@ struct LoopOptions {
   size_t dataset_size = 0;
   int epochs = 1;
   int batch_size = 1;  // per process, per micro-batch
-  uint64_t seed = 0;   // sampler shuffle seed (the caller seeds torch)
+  uint64_t seed = 0;   // sampler shuffle seed and the per-sample random streams' seed
   bool shuffle = true;
+  // Each micro-batch's forward draws its noise, timesteps and dropout masks per sample, keyed
+  // by (seed, epoch, sample index) (torchutil/sample_rng.h), so the draws of a sample do not
+  // depend on the process count or its batch position. false: torch's global generator.
+  bool per_sample_rng = true;
   int checkpoint_every_epochs = 1;
   int checkpoint_every_steps = 0;  // 0 = only at epoch ends
   bool keep_epoch_weights = true;

@@ -74,8 +74,12 @@ struct AgentLoss {
   std::vector<std::vector<int>> matched_gt;  // [B][A_pred]: GT slot of each prediction (-1: none)
 };
 // pred_states [B,Ap,5], pred_logits [B,Ap], gt_states [B,Ag,5], gt_valid [B,Ag] (bool or 0/1).
+// box_normalizer > 0 replaces max(1, #valid GT in the batch) as L_agent_box's divisor (data
+// parallel training passes the mean count over ranks, so that the ranks' losses add up to one
+// process's).
 AgentLoss agent_loss(const torch::Tensor& pred_states, const torch::Tensor& pred_logits,
-                     const torch::Tensor& gt_states, const torch::Tensor& gt_valid, const LossConfig& cfg);
+                     const torch::Tensor& gt_states, const torch::Tensor& gt_valid, const LossConfig& cfg,
+                     double box_normalizer = 0);
 
 // logits [B,C,H,W], labels [B,H,W] int64.
 torch::Tensor bev_semantic_loss(const torch::Tensor& logits, const torch::Tensor& labels);
@@ -84,6 +88,6 @@ torch::Tensor bev_semantic_loss(const torch::Tensor& logits, const torch::Tensor
 // without them (e.g. the ego-status MLP) gets L1 on out.trajectory only. Agent and BEV terms are
 // skipped when the model does not produce agent_states / bev_semantic_map.
 LossTerms compute_losses(const model::PrixOutputs& out, const model::PrixTargets& tgt,
-                         const torch::Tensor& anchors, const LossConfig& cfg);
+                         const torch::Tensor& anchors, const LossConfig& cfg, double agent_box_normalizer = 0);
 
 }  // namespace prix::train

@@ -36,6 +36,14 @@ struct TrainConfig {
   int log_every_steps = 10;
   int max_steps_per_epoch = 0;  // 0 = the whole split
   bool mixed_precision = false;  // forward under bf16 autocast (CPU or CUDA), losses + AdamW float32
+  // Several processes: BatchNorm statistics over every process's batch (torchutil/sync_batchnorm.h)
+  // instead of each rank's own (the official DDP default, off). With it and per_sample_rng,
+  // P ranks x batch B/P train as one process x batch B.
+  bool sync_batchnorm = false;
+  // Noise, diffusion timesteps and dropout drawn per sample from (seed, epoch, sample index)
+  // (torchutil/sample_rng.h); false: torch's global generator, as the official code (whose DDP
+  // ranks then draw each other's numbers).
+  bool per_sample_rng = true;
   // Diffusion training noise level: t ~ U{0, ..., diffusion_t_max - 1}. The official head
   // truncates at 50; a smaller value trains on less noisy anchors (a CPU-budget option).
   int diffusion_t_max = 50;
