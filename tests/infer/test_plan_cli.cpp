@@ -1,6 +1,8 @@
 // `prix plan` end to end on images written by `prix world generate`, and its bad-input errors.
 #include <gtest/gtest.h>
 
+#include <unistd.h>
+
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -14,8 +16,10 @@ using CmdResult = prix::test_support::CommandResult;
 CmdResult sh(const std::string& cmd) { return prix::test_support::run_command(cmd); }
 class PlanCli : public ::testing::Test {
  protected:
+  static void TearDownTestSuite() { fs::remove_all(dir_); }
   static void SetUpTestSuite() {
-    dir_ = fs::path(::testing::TempDir()) / "plan_cli";
+    // One folder per process: ctest runs each test of this suite as its own process, in parallel.
+    dir_ = fs::path(::testing::TempDir()) / ("plan_cli_" + std::to_string(::getpid()));
     fs::remove_all(dir_);
     fs::create_directories(dir_);
     const std::string bin = PRIX_BINARY;

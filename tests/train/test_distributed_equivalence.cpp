@@ -57,7 +57,7 @@ std::string recipe(const std::string& dir, int batch, bool sync_bn) {
   replace_line(y, "  lr: 1.0e-3", "  lr: 0.01");
   replace_line(y, "  eps: 1.0e-8", "  eps: 1.0");
   replace_line(y, "log_every_steps: 5", "log_every_steps: 1");
-  y += std::string("sync_batchnorm: ") + (sync_bn ? "true" : "false") + "\n";
+  replace_line(y, "sync_batchnorm: false", std::string("sync_batchnorm: ") + (sync_bn ? "true" : "false"));
   const std::string p = dir + "/recipe_b" + std::to_string(batch) + (sync_bn ? "_sync" : "") + ".yaml";
   fs::create_directories(dir);
   std::ofstream(p) << y;
