@@ -20,6 +20,19 @@ add_executable(fuzz_navsim_log fuzz_navsim_log.cpp)
 target_link_libraries(fuzz_navsim_log PRIVATE prix_scene)
 add_executable(fuzz_gpkg_geometry fuzz_gpkg_geometry.cpp)
 target_link_libraries(fuzz_gpkg_geometry PRIVATE prix_scene)
-foreach(t scene_json world_config jpeg navsim_case navsim_log gpkg_geometry)
+# The trajectories file of `prix eval --agent FILE` (JSON and safetensors), scored against one
+# golden case.
+add_executable(fuzz_trajectories fuzz_trajectories.cpp)
+target_link_libraries(fuzz_trajectories PRIVATE prix_eval)
+target_compile_definitions(fuzz_trajectories PRIVATE
+  PRIX_FUZZ_SCENE="${PROJECT_SOURCE_DIR}/tests/fixtures/golden/navsim-v1.1/01_straight_good.json")
+# Training recipe and model config YAML. prix_train and prix_model are torch-heavy libraries; the
+# target compiles only their config readers (and optim.cpp for the schedule names and lr, which
+# needs LibTorch to link) instead of building both libraries, prix_data and prix_infer with the
+# sanitizers.
+add_executable(fuzz_train_config fuzz_train_config.cpp ${PROJECT_SOURCE_DIR}/src/train/train_config.cpp
+  ${PROJECT_SOURCE_DIR}/src/train/optim.cpp ${PROJECT_SOURCE_DIR}/src/model/config.cpp)
+target_link_libraries(fuzz_train_config PRIVATE prix_core ${TORCH_LIBRARIES})
+foreach(t scene_json world_config jpeg navsim_case navsim_log gpkg_geometry trajectories train_config)
   target_link_options(fuzz_${t} PRIVATE -fsanitize=fuzzer,address,undefined)
 endforeach()

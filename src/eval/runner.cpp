@@ -65,10 +65,14 @@ std::vector<geom::Pose2> poses_from_values(const std::vector<double>& v, int64_t
 }  // namespace
 
 std::map<std::string, std::vector<geom::Pose2>> read_trajectories_file(const std::string& path) {
+  return parse_trajectories(read_file(path), path);
+}
+
+std::map<std::string, std::vector<geom::Pose2>> parse_trajectories(const std::string& bytes, const std::string& path) {
   std::map<std::string, std::vector<geom::Pose2>> out;
   std::string ext = fs::path(path).extension().string();
   if (ext == ".safetensors") {
-    SafeTensors st = read_safetensors(path);
+    SafeTensors st = parse_safetensors(bytes, path);
     for (auto& [name, t] : st.tensors) {
       std::string where = path + ": scene " + name;
       if (t.shape.size() != 2 || t.shape[1] != 3 || t.shape[0] < 1)
@@ -92,7 +96,7 @@ std::map<std::string, std::vector<geom::Pose2>> read_trajectories_file(const std
   }
   json j;
   try {
-    j = json::parse(read_file(path));
+    j = json::parse(bytes);
   } catch (const json::exception& e) {
     throw FileError(path, std::string("invalid JSON: ") + e.what());
   }

@@ -24,6 +24,9 @@ std::vector<geom::Pose2> pdm_closed_trajectory(const SceneScorer& scorer);
 // float64) or JSON ({"token": [[x, y, h], ...]} or {"trajectories": {...}}). Throws prix::Error
 // naming the file and the scene for wrong shapes or non-finite values.
 std::map<std::string, std::vector<geom::Pose2>> read_trajectories_file(const std::string& path);
+// The same from the file's bytes (what read_trajectories_file parses): `source` names the file in
+// errors and its extension picks the format (".safetensors", anything else JSON).
+std::map<std::string, std::vector<geom::Pose2>> parse_trajectories(const std::string& bytes, const std::string& source);
 
 struct SceneResult {
   std::string token, name, log_name;

@@ -1,0 +1,58 @@
+# prix-tiny on a 2-core CPU in minutes (the demo). The official losses with two CPU-budget changes
+# (docs/training.md, "Why the official recipe does not learn in minutes"):
+#  * trajectory_cls_weight 200 (official 10): at initialisation the status and image reach the
+#    planner head ~100x attenuated; with the official weight, 1k steps leave the plan
+#    input-independent (mode classification stuck at its prior). A strong mode-classification
+#    signal makes the trunk carry the command, speed and scene to the head within minutes.
+#  * diffusion_t_max 11 (official 50): train on anchors noised about as much as inference noises
+#    them (t = 8, denoising steps labelled 10 and 0), which lowers the regression's noise floor
+#    from ~0.95 m to ~0.6 m. It must exceed 10 so that the first inference step's timestep label
+#    is one the time embedding has seen.
+#  * lr_mults 10 on _status_encoding / _keyval_embedding: the raw status vector is dominated by
+#    the speed (~10 m/s) while the command one-hot and lateral acceleration are ~1; Adam moves a
+#    weight by at most ~lr per step, so in 1k steps the command never grew into the status token
+#    and prix-tiny planned the same path for "left" and "right" (docs/training.md). With the
+#    multiplier it follows the command. (prix-tiny.yaml's status_scale does the same for the
+#    lateral acceleration, which the multiplier alone did not reach.)
+#  * 24 epochs: what the 15-minute demo budget affords at ~28 samples/s (held-out PDMS 78.1 at
+#    18 epochs, 78.8 at 24).
+epochs: 24
+batch_size: 8
+seed: 0
+val_every_epochs: 8
+checkpoint_every_epochs: 1
+log_every_steps: 5
+max_steps_per_epoch: 0
+mixed_precision: false
+diffusion_t_max: 11
+anchors: ""
+optimizer:
+  lr: 1.0e-3
+  weight_decay: 1.0e-4
+  betas: [0.9, 0.999]
+  eps: 1.0e-8
+  encoder_lr_mult: 1.0
+  encoder_prefix: "_backbone.encoder."
+  lr_mults: {"_status_encoding.": 10.0, "_keyval_embedding.": 10.0}
+  grad_clip_norm: 5.0
+  grad_accum_steps: 1
+schedule:
+  type: warmup_cos
+  warmup_epochs: 1
+  cosine_epochs: 0       # = epochs
+  min_lr: 1.0e-5
+  milestones: [8]
+  gamma: 0.1
+loss:
+  trajectory_weight: 12.0
+  agent_class_weight: 10.0
+  agent_box_weight: 1.0
+  bev_semantic_weight: 14.0
+  trajectory_cls_weight: 200.0
+  trajectory_reg_weight: 8.0
+  focal_gamma: 2.0
+  focal_alpha: 0.25
+data:
+  num_workers: 2
+  prefetch_batches: 1
+  feature_cache: ""
