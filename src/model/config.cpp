@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <sstream>
 
 #include "prix/core/atomic_file.h"
@@ -84,26 +85,43 @@ ModelConfig load_model_config(const std::string& path) {
   return model_config_from_yaml(read_file(path), path);
 }
 
+namespace {
+// The name as one YAML scalar: plain where that reads back as the same string (every preset's
+// name), quoted and escaped otherwise ("a: b", "#x", "", a line break), so the written config
+// (checkpoint metadata, a run's model_config.yaml) loads again as the same config.
+std::string yaml_scalar(const std::string& s) {
+  YAML::Emitter e;
+  e << s;
+  return e.c_str();
+}
+// The shortest %g form (at least 6 significant digits, the stream default used before) that
+// reads back as the same double: 0.1 stays "0.1", 0.1234567 is no longer cut to 0.123457.
+std::string exact_double(double v) {
+  char buf[32];
+  for (int p = 6; p <= 17; ++p) {
+    std::snprintf(buf, sizeof buf, "%.*g", p, v);
+    if (std::strtod(buf, nullptr) == v) break;
+  }
+  return buf;
+}
+}  // namespace
+
 std::string ModelConfig::to_yaml() const {
   std::ostringstream o;
-  o << "name: " << name << "\narchitecture: " << architecture << "\nego_mlp_hidden: " << ego_mlp_hidden << "\nbackbone: " << backbone << "\nbackbone_base_width: " << backbone_base_width
+  o << "name: " << yaml_scalar(name) << "\narchitecture: " << architecture << "\nego_mlp_hidden: " << ego_mlp_hidden << "\nbackbone: " << backbone << "\nbackbone_base_width: " << backbone_base_width
     << "\ncart_mode: " << cart_mode << "\ncart_dim: " << cart_dim << "\ncart_blocks: " << cart_blocks
-    << "\ncart_heads: " << cart_heads << "\ncart_mlp_ratio: " << cart_mlp_ratio << "\ncart_dropout: " << cart_dropout
+    << "\ncart_heads: " << cart_heads << "\ncart_mlp_ratio: " << cart_mlp_ratio << "\ncart_dropout: " << exact_double(cart_dropout)
     << "\ncart_pool_h: " << cart_pool_h << "\ncart_pool_w: " << cart_pool_w << "\nfpn_dim: " << fpn_dim
     << "\ngrid_h: " << grid_h << "\ngrid_w: " << grid_w << "\nimage_h: " << image_h << "\nimage_w: " << image_w
     << "\nd_model: " << d_model << "\ntf_heads: " << tf_heads << "\ntf_ffn: " << tf_ffn << "\ntf_layers: " << tf_layers
     << "\nnum_agents: " << num_agents << "\nstatus_dim: " << status_dim << "\nbev_classes: " << bev_classes
     << "\nbev_h: " << bev_h << "\nbev_w: " << bev_w << "\nplanner: " << planner << "\nnum_poses: " << num_poses
     << "\nnum_anchors: " << num_anchors << "\ndiff_layers: " << diff_layers << "\ndiff_heads: " << diff_heads
-    << "\ndiff_ffn: " << diff_ffn << "\ndiff_dropout: " << diff_dropout << "\nagent_mlp_hidden: " << agent_mlp_hidden
+    << "\ndiff_ffn: " << diff_ffn << "\ndiff_dropout: " << exact_double(diff_dropout) << "\nagent_mlp_hidden: " << agent_mlp_hidden
     << "\n";
   if (!status_scale.empty()) {
     o << "status_scale: [";
-    char buf[32];
-    for (size_t i = 0; i < status_scale.size(); ++i) {
-      std::snprintf(buf, sizeof buf, "%.9g", status_scale[i]);
-      o << (i ? ", " : "") << buf;
-    }
+    for (size_t i = 0; i < status_scale.size(); ++i) o << (i ? ", " : "") << exact_double(status_scale[i]);
     o << "]\n";
   }
   return o.str();
