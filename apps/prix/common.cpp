@@ -37,9 +37,9 @@ std::string resolve_model_config(const std::string& arg) {
   throw FileError(arg, "no such model config (give a YAML path or a preset name from configs/model/)");
 }
 
-model::PrixModel make_model(const std::string& config_arg, const std::string& weights, model::ModelConfig* cfg_out) {
+model::DrivingModel make_model(const std::string& config_arg, const std::string& weights, model::ModelConfig* cfg_out) {
   auto cfg = model::load_model_config(resolve_model_config(config_arg));
-  model::PrixModel m(cfg);
+  auto m = model::create_model(cfg);
   if (!weights.empty()) model::load_weights(weights, *m);
   m->eval();
   if (cfg_out) *cfg_out = cfg;
@@ -53,9 +53,9 @@ std::map<std::string, std::vector<geom::Pose2>> checkpoint_trajectories(const st
                                                                         bool oracle_mode) {
   set_threads(threads);
   auto cfg = infer::config_from_weights(weights);
-  model::PrixModel m(cfg);
+  auto m = model::create_model(cfg);
   model::load_weights(weights, *m);
-  data::SceneDataset ds(std::move(source), split, infer::feature_spec_for(cfg), !m->is_ego_status_mlp());
+  data::SceneDataset ds(std::move(source), split, infer::feature_spec_for(cfg), m->reads_camera());
   infer::PredictOptions po;
   po.progress = progress;
   po.oracle_mode = oracle_mode;

@@ -8,7 +8,7 @@
 #include <string>
 
 #include "prix/model/config.h"
-#include "prix/model/prix_model.h"
+#include "prix/model/driving_model.h"
 #include "prix/scene/source.h"
 
 namespace prix::app {
@@ -18,7 +18,7 @@ namespace prix::app {
 std::string resolve_model_config(const std::string& arg);
 
 // Builds the model from a config (and weights, if given), in eval mode, with `threads` set.
-model::PrixModel make_model(const std::string& config_arg, const std::string& weights, model::ModelConfig* cfg_out);
+model::DrivingModel make_model(const std::string& config_arg, const std::string& weights, model::ModelConfig* cfg_out);
 
 // Plans every scene of a split with a trained model (weights/checkpoint with
 // model_config metadata): token -> trajectory, for `prix eval --agent checkpoint:W`.

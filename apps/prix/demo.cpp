@@ -181,9 +181,9 @@ prix::app::Verb v("demo", prix::app::tensor_verb_help("demo"), [](CLI::App& sub)
     for (auto& name : {"prix-tiny", "ego-status-mlp"}) {
       auto w = runs[name].final_weights;
       auto cfg = infer::config_from_weights(w);
-      model::PrixModel m(cfg);
+      auto m = model::create_model(cfg);
       model::load_weights(w, *m);
-      data::SceneDataset ds(source, "test", infer::feature_spec_for(cfg), !m->is_ego_status_mlp());
+      data::SceneDataset ds(source, "test", infer::feature_spec_for(cfg), m->reads_camera());
       infer::PredictOptions po;
       po.progress = false;
       planned[name] = infer::predict_dataset(m, ds, po);

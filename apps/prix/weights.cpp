@@ -129,7 +129,7 @@ prix::app::Verb v("weights", prix::app::tensor_verb_help("weights"), [](CLI::App
       auto it = st.metadata.find("model_config");
       if (it == st.metadata.end()) throw FileError(o->file, "no model_config in the metadata (not prix weights)");
       auto cfg = model::model_config_from_yaml(it->second, o->file + ":__metadata__.model_config");
-      model::PrixModel m(cfg);
+      auto m = model::create_model(cfg);
       model::load_weights(o->file, *m);
       // The official model has no status scaling: fold it into the first layer so the exported
       // weights give the same outputs there.

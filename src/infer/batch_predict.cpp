@@ -3,7 +3,7 @@
 #include <torch/torch.h>
 
 #include "prix/core/progress.h"
-#include "prix/model/trajectory_head.h"
+#include "prix/model/planner_head.h"
 
 namespace prix::infer {
 
@@ -18,7 +18,7 @@ data::FeatureSpec feature_spec_for(const model::ModelConfig& c) {
   return s;
 }
 
-std::map<std::string, std::vector<geom::Pose2>> predict_dataset(model::PrixModel& m, const data::SceneDataset& ds,
+std::map<std::string, std::vector<geom::Pose2>> predict_dataset(model::DrivingModel m, const data::SceneDataset& ds,
                                                                 const PredictOptions& opt) {
   const bool was_training = m->is_training();
   m->eval();

@@ -7,6 +7,7 @@
 #include <nlohmann/json.hpp>
 
 #include "prix/infer/flops.h"
+#include "prix/model/prix_model.h"
 
 namespace prix::infer {
 
@@ -70,17 +71,19 @@ BenchResult run_benchmark(Planner& planner, int batch, int iters, int warmup, bo
   r.fps = 1000.0 * batch / r.p50_ms;
   r.achieved_gflops_s = r.gflops / (r.p50_ms / 1000.0);
   if (r.device == "cpu") r.peak_gflops_s = measure_matmul_peak();
-  if (profile && r.device == "cpu") {
+  // Stages of the PRIX network (the blind MLP has none).
+  auto* network = planner.model()->as<model::PrixModelImpl>();
+  if (profile && r.device == "cpu" && network) {
     // Median time of each stage, run in isolation on the same inputs.
-    auto& m = planner.model();
+    auto& m = *network;
     torch::InferenceMode g;
     std::vector<double> tb, te, tall;
     for (int i = 0; i < std::max(3, iters / 2); ++i) {
       auto t = Clock::now();
-      auto bb = m->_backbone(cam);
+      auto bb = m._backbone(cam);
       tb.push_back(ms_since(t));
       t = Clock::now();
-      auto e = m->encode(cam, st);
+      auto e = m.encode(cam, st);
       te.push_back(ms_since(t));
       t = Clock::now();
       planner.plan(cam, st);

@@ -30,12 +30,12 @@ model::ModelConfig config_from_weights(const std::string& weights) {
 
 Planner::Planner(const std::string& weights, const std::string& model_config, PlannerOptions opts) : opts_(opts) {
   auto cfg = model_config.empty() ? config_from_weights(weights) : model::load_model_config(model_config);
-  model_ = model::PrixModel(cfg);
+  model_ = model::create_model(cfg);
   model::load_weights(weights, *model_);
   prepare();
 }
 
-Planner::Planner(model::PrixModel m, PlannerOptions opts) : model_(std::move(m)), opts_(opts) { prepare(); }
+Planner::Planner(model::DrivingModel m, PlannerOptions opts) : model_(std::move(m)), opts_(opts) { prepare(); }
 
 void Planner::prepare() {
   set_threads(opts_.threads);
@@ -50,7 +50,7 @@ void Planner::prepare() {
     throw Error("unknown precision '" + opts_.precision + "' (valid: fp32, fp16, bf16)");
   model_->eval();
   for (auto& p : model_->parameters()) p.set_requires_grad(false);
-  if (opts_.fold_batchnorm && model_->_backbone) model_->_backbone->encoder->fold_batchnorm();
+  if (opts_.fold_batchnorm) model_->fold_batchnorm();
   model_->to(device_);
 }
 

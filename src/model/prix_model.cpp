@@ -8,6 +8,8 @@
 
 #include <cmath>
 
+#include "prix/core/error.h"
+
 namespace prix::model {
 
 namespace F = torch::nn::functional;
@@ -27,16 +29,10 @@ std::pair<torch::Tensor, torch::Tensor> AgentHeadImpl::forward(const torch::Tens
   return {states, _mlp_label->forward(q).squeeze(-1)};
 }
 
-PrixModelImpl::PrixModelImpl(const ModelConfig& c) : cfg_(c) {
-  c.validate("model config");
-  if (c.architecture == "ego_status_mlp") {
-    // NAVSIM's EgoStatusMLPAgent: 3 hidden ReLU layers, no output squashing.
-    const int64_t h = c.ego_mlp_hidden;
-    _mlp = register_module("_mlp", torch::nn::Sequential(torch::nn::Linear(c.status_dim, h), torch::nn::ReLU(),
-                                                         torch::nn::Linear(h, h), torch::nn::ReLU(), torch::nn::Linear(h, h),
-                                                         torch::nn::ReLU(), torch::nn::Linear(h, c.num_poses * 3)));
-    return;
-  }
+PrixModelImpl::PrixModelImpl(const ModelConfig& c) : DrivingModelImpl(c) {
+  if (c.architecture != "prix")
+    throw ConfigError("model config " + c.name, "architecture",
+                      "PrixModel is architecture prix, not " + c.architecture + " (create_model builds either)");
   const int64_t E = c.d_model, slots = c.num_tokens() + 1;
   _backbone = register_module("_backbone", Backbone(c));
   _keyval_embedding = register_module("_keyval_embedding", torch::nn::Embedding(slots, E));
@@ -53,31 +49,17 @@ PrixModelImpl::PrixModelImpl(const ModelConfig& c) : cfg_(c) {
                                                     .align_corners(false))));
   _tf_decoder = register_module("_tf_decoder", TransformerDecoder(c.tf_layers, E, c.tf_heads, c.tf_ffn));
   _agent_head = register_module("_agent_head", AgentHead(E, c.agent_mlp_hidden, c.num_agents));
-  if (c.planner == "diffusion") diffusion_head = register_module("_trajectory_head", DiffusionTrajectoryHead(c));
-  else if (c.planner == "mlp") mlp_head = register_module("_trajectory_head", MlpPlannerHead(c));
-  else if (c.planner == "transformer") transformer_head = register_module("_trajectory_head", TransformerPlannerHead(c));
-  else lstm_head = register_module("_trajectory_head", LstmPlannerHead(c));
+  _trajectory_head = register_module("_trajectory_head", make_planner_head(c.planner, c));
   bev_proj = register_module("bev_proj", torch::nn::Sequential(torch::nn::Linear(E + c.fpn_dim, E), torch::nn::ReLU(),
                                                                torch::nn::LayerNorm(torch::nn::LayerNormOptions({E}))));
 }
 
-torch::Tensor PrixModelImpl::scaled_status(const torch::Tensor& status) const {
-  if (cfg_.status_scale.empty()) return status;
-  auto scale = torch::tensor(cfg_.status_scale, torch::kDouble).to(status.options());
-  return status * scale;
-}
+void PrixModelImpl::fold_status_scale() { fold_status_scale_into(_status_encoding->weight); }
 
-void PrixModelImpl::fold_status_scale() {
-  if (cfg_.status_scale.empty()) return;
-  torch::NoGradGuard ng;
-  torch::Tensor w = is_ego_status_mlp() ? _mlp[0]->as<torch::nn::Linear>()->weight : _status_encoding->weight;
-  w.mul_(torch::tensor(cfg_.status_scale, torch::kDouble).to(w.options()).unsqueeze(0));
-  cfg_.status_scale.clear();
-}
+void PrixModelImpl::fold_batchnorm() { _backbone->encoder->fold_batchnorm(); }
 
 PrixModelImpl::Encoded PrixModelImpl::encode(const torch::Tensor& camera, const torch::Tensor& status) {
-  TORCH_CHECK(status.dim() == 2 && status.size(1) == cfg_.status_dim, "status_feature must be [B,", cfg_.status_dim,
-              "], got ", status.sizes());
+  check_status(status);
   TORCH_CHECK(camera.size(0) == status.size(0), "camera_feature and status_feature batch sizes differ: ",
               camera.size(0), " vs ", status.size(0));
   const int64_t B = status.size(0);
@@ -107,26 +89,8 @@ PrixModelImpl::Encoded PrixModelImpl::encode(const torch::Tensor& camera, const 
 
 PrixOutputs PrixModelImpl::forward(const torch::Tensor& camera, const torch::Tensor& status, const ForwardOptions& opt) {
   PrixOutputs out;
-  if (is_ego_status_mlp()) {  // blind baseline: the camera is ignored
-    TORCH_CHECK(status.dim() == 2 && status.size(1) == cfg_.status_dim, "status_feature must be [B,", cfg_.status_dim, "]");
-    out.trajectory = _mlp->forward(scaled_status(status)).view({status.size(0), cfg_.num_poses, 3});
-    out.trajectory_modes = out.trajectory.unsqueeze(1);
-    out.trajectory_scores = torch::zeros({status.size(0), 1}, status.options());
-    return out;
-  }
   auto e = encode(camera, status);
-  HeadInputs hin{e.grid, e.agents_query, e.traj_query};
-  HeadOutput h;
-  if (diffusion_head) {
-    h = is_training() ? diffusion_head->forward_train(hin, opt.timesteps, opt.noise_tensor)
-                      : diffusion_head->forward_test(hin, opt.noise, opt.noise_tensor, opt.fast);
-  } else if (mlp_head) {
-    h = mlp_head(hin);
-  } else if (transformer_head) {
-    h = transformer_head(hin);
-  } else {
-    h = lstm_head(hin);
-  }
+  HeadOutput h = _trajectory_head->plan(HeadInputs{e.grid, e.agents_query, e.traj_query}, opt);
   out.trajectory = h.trajectory;
   out.trajectory_modes = h.modes;
   out.trajectory_scores = h.scores;
@@ -139,23 +103,6 @@ PrixOutputs PrixModelImpl::forward(const torch::Tensor& camera, const torch::Ten
     out.bev_semantic_map = _bev_semantic_head->forward(e.p3);
   }
   return out;
-}
-
-torch::Tensor PrixModelImpl::anchors() const { return diffusion_head ? diffusion_head->plan_anchor : torch::Tensor(); }
-
-void PrixModelImpl::set_anchors(const torch::Tensor& a) {
-  TORCH_CHECK(diffusion_head, "this planner head has no anchors");
-  TORCH_CHECK(a.sizes() == diffusion_head->plan_anchor.sizes(), "anchors must be ", diffusion_head->plan_anchor.sizes(),
-              ", got ", a.sizes());
-  torch::NoGradGuard g;
-  diffusion_head->plan_anchor.copy_(a);
-}
-
-int64_t count_parameters(const torch::nn::Module& m, bool trainable_only) {
-  int64_t n = 0;
-  for (auto& p : m.parameters())
-    if (!trainable_only || p.requires_grad()) n += p.numel();
-  return n;
 }
 
 }  // namespace prix::model

@@ -101,6 +101,16 @@ DiffusionTrajectoryHeadImpl::DiffusionTrajectoryHeadImpl(const ModelConfig& c) :
   for (int i = 0; i < c.diff_layers; ++i) diff_layers->push_back(DiffDecoderLayer(c));
 }
 
+HeadOutput DiffusionTrajectoryHeadImpl::plan(const HeadInputs& in, const HeadOptions& opt) {
+  return is_training() ? forward_train(in, opt.timesteps, opt.noise_tensor) : forward_test(in, opt.noise, opt.noise_tensor, opt.fast);
+}
+
+void DiffusionTrajectoryHeadImpl::set_anchors(const torch::Tensor& a) {
+  TORCH_CHECK(a.sizes() == plan_anchor.sizes(), "anchors must be ", plan_anchor.sizes(), ", got ", a.sizes());
+  torch::NoGradGuard g;
+  plan_anchor.copy_(a);
+}
+
 torch::Tensor DiffusionTrajectoryHeadImpl::trajectory_features(const torch::Tensor& points) {
   const int64_t B = points.size(0), K = points.size(1);
   auto emb = sine_embed_position(points, 64).flatten(-2);  // [B,K,T*64], point-major
@@ -190,12 +200,6 @@ HeadOutput DiffusionTrajectoryHeadImpl::forward_test(const HeadInputs& in, Noise
   }
   o.trajectory = select_best_mode(o.modes, o.scores);
   return o;
-}
-
-torch::Tensor select_best_mode(const torch::Tensor& reg, const torch::Tensor& cls) {
-  auto idx = cls.argmax(-1);  // [B]
-  auto g = idx.view({-1, 1, 1, 1}).expand({reg.size(0), 1, reg.size(2), reg.size(3)});
-  return torch::gather(reg, 1, g).squeeze(1);
 }
 
 torch::Tensor default_anchors(int64_t K, int64_t T) {

@@ -13,7 +13,7 @@
 
 namespace prix::train {
 
-TrainBenchResult benchmark_train_step(model::PrixModel& m, int batch, int iters, int warmup, const std::string& precision) {
+TrainBenchResult benchmark_train_step(model::DrivingModel m, int batch, int iters, int warmup, const std::string& precision) {
   const auto& c = m->config();
   torch::manual_seed(0);
   auto cam = torch::rand({batch, 3, c.image_h, c.image_w});

@@ -110,7 +110,7 @@ TrainRunResult run_training(const TrainRunOptions& opt) {
              " x " + std::to_string(dist->world_size()) + " process(es), seed " + std::to_string(tcfg.seed) + ", " +
              std::to_string(threads) + " threads");
   seed_everything(tcfg.seed);
-  model::PrixModel m(mcfg);
+  model::DrivingModel m = model::create_model(mcfg);
   if (!tcfg.encoder_weights.empty()) {
     // Before the broadcast, so every process starts from the same encoder; a resumed checkpoint
     // overwrites it later.
@@ -142,7 +142,7 @@ TrainRunResult run_training(const TrainRunOptions& opt) {
                       {"resume", opt.resume ? "yes" : "no"}});
     dist->broadcast_module(*m);
   }
-  const bool with_camera = !m->is_ego_status_mlp();
+  const bool with_camera = m->reads_camera();
   auto spec = infer::feature_spec_for(mcfg);
   const auto source = data::open_scene_source(opt.data);
   data::SceneDataset train_ds(source, opt.train_split, spec, with_camera, tcfg.data.feature_cache);
@@ -205,7 +205,7 @@ TrainRunResult run_training(const TrainRunOptions& opt) {
     auto b = loader.get(idx);
     m->train();
     model::ForwardOptions fo;
-    if (tcfg.diffusion_t_max != 50 && m->diffusion_head)
+    if (tcfg.diffusion_t_max != 50 && m->uses_diffusion_timesteps())
       fo.timesteps = torchutil::randint(tcfg.diffusion_t_max, {(int64_t)idx.size()}, torch::kLong);
     model::PrixOutputs out;
     {

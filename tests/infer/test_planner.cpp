@@ -7,6 +7,7 @@
 
 #include "prix/infer/flops.h"
 #include "prix/infer/planner.h"
+#include "prix/model/prix_model.h"
 #include "prix/model/weights.h"
 
 using namespace prix;
@@ -17,9 +18,9 @@ model::ModelConfig preset(const std::string& n) {
 }
 // Two models with identical (random, non-trivial) weights: BN statistics and gammas perturbed
 // so that folding really has something to fold.
-model::PrixModel make(const model::ModelConfig& cfg, uint64_t seed) {
+model::DrivingModel make(const model::ModelConfig& cfg, uint64_t seed) {
   torch::manual_seed(seed);
-  model::PrixModel m(cfg);
+  model::DrivingModel m = model::create_model(cfg);
   torch::NoGradGuard g;
   for (auto& kv : m->named_buffers())
     if (kv.key().find("running_var") != std::string::npos) kv.value().uniform_(0.5, 2.0);
@@ -29,8 +30,8 @@ model::PrixModel make(const model::ModelConfig& cfg, uint64_t seed) {
       kv.value().uniform_(0.5, 1.5);
   return m;
 }
-model::PrixModel clone(const model::PrixModel& src) {
-  model::PrixModel m(src->config());
+model::DrivingModel clone(const model::DrivingModel& src) {
+  model::DrivingModel m = model::create_model(src->config());
   model::load_state_dict(*m, model::state_dict(*src), "clone");
   return m;
 }

@@ -8,7 +8,12 @@
 
 #include "prix/core/atomic_file.h"
 #include "prix/core/error.h"
+#include "prix/model/ego_status_mlp.h"
+#include "prix/model/lstm_planner_head.h"
+#include "prix/model/mlp_planner_head.h"
 #include "prix/model/prix_model.h"
+#include "prix/model/trajectory_head.h"
+#include "prix/model/transformer_planner_head.h"
 #include "prix/model/weights.h"
 #include "../common/no_dropout.h"
 #include "test_model_helpers.h"
@@ -49,16 +54,27 @@ TEST(ParameterCounts, PerModuleOfMainModel) {
   EXPECT_EQ(count_parameters(*m->_backbone->shared_cart), 6436864);
   EXPECT_EQ(count_parameters(*m->_tf_decoder), 3160320);
   EXPECT_EQ(count_parameters(*m->_agent_head), 268550);
-  EXPECT_EQ(count_parameters(*m->diffusion_head), 4950658);
+  EXPECT_EQ(count_parameters(m->head_as<DiffusionTrajectoryHeadImpl>()), 4950658);
   EXPECT_EQ(count_parameters(*m->bev_proj), 82688);
   EXPECT_EQ(count_parameters(*m->_bev_semantic_head), 37383);
 }
 
 TEST(ParameterCounts, AlternativeHeadsMatchPaperSizes) {
-  // Paper: PRIX-mlp 33M, PRIX-t 35M, PRIX-ls 34M (rounded to millions).
-  for (auto [name, millions] : std::vector<std::pair<std::string, int>>{{"prix-mlp", 33}, {"prix-transformer", 35}, {"prix-lstm", 34}}) {
-    PrixModel m(preset(name));
-    EXPECT_EQ((int)std::lround(count_parameters(*m) / 1e6), millions) << name << ": " << count_parameters(*m);
+  // Paper: PRIX-mlp 33M, PRIX-t 35M, PRIX-ls 34M (rounded to millions); ours to the unit
+  // (docs/planner-heads.md): the whole model and its `_trajectory_head`.
+  struct Want {
+    std::string name;
+    int millions;
+    int64_t total, head;
+  };
+  for (auto& w : std::vector<Want>{{"prix-mlp", 33, 33120485, 549912},
+                                   {"prix-transformer", 35, 34745808, 2175235},
+                                   {"prix-lstm", 34, 33757392, 1186819}}) {
+    PrixModel m(preset(w.name));
+    EXPECT_EQ((int)std::lround(count_parameters(*m) / 1e6), w.millions) << w.name << ": " << count_parameters(*m);
+    EXPECT_EQ(count_parameters(*m), w.total) << w.name;
+    EXPECT_EQ(count_parameters(*m->_trajectory_head), w.head) << w.name;
+    EXPECT_EQ(count_parameters(*m) - count_parameters(*m->_trajectory_head), 32570573) << w.name << ": the rest is the main model";
   }
 }
 
@@ -90,7 +106,7 @@ TEST(StateDict, VariantEntryCounts) {
 
 TEST(Initialisation, SpecSection7Rules) {
   PrixModel m(preset("prix"));
-  auto& l0 = *m->diffusion_head->diff_layers[0]->as<DiffDecoderLayerImpl>();
+  auto& l0 = *m->head_as<DiffusionTrajectoryHeadImpl>().diff_layers[0]->as<DiffDecoderLayerImpl>();
   EXPECT_EQ(l0.cross_bev_attention->attention_weights->weight.abs().sum().item<float>(), 0.f);
   EXPECT_EQ(l0.cross_bev_attention->attention_weights->bias.abs().sum().item<float>(), 0.f);
   EXPECT_EQ(l0.cross_bev_attention->output_proj->bias.abs().sum().item<float>(), 0.f);
@@ -99,7 +115,7 @@ TEST(Initialisation, SpecSection7Rules) {
   EXPECT_EQ(m->_backbone->shared_cart->pos_emb.abs().sum().item<float>(), 0.f);
   // Embeddings are N(0,1): the std of 257x256 samples is close to 1.
   EXPECT_NEAR(m->_keyval_embedding->weight.std().item<float>(), 1.0, 0.02);
-  EXPECT_FALSE(m->diffusion_head->plan_anchor.requires_grad());
+  EXPECT_FALSE(m->head_as<DiffusionTrajectoryHeadImpl>().plan_anchor.requires_grad());
 }
 
 TEST(Forward, EveryPresetHasTheContractShapes) {
@@ -110,6 +126,7 @@ TEST(Forward, EveryPresetHasTheContractShapes) {
     m->eval();
     auto o = run(m, 2);
     const int64_t K = cfg.planner == "diffusion" ? cfg.num_anchors : 1;
+    EXPECT_EQ(m->_trajectory_head->num_modes(), K) << name;
     EXPECT_EQ(o.trajectory.sizes(), (std::vector<int64_t>{2, 8, 3})) << name;
     EXPECT_EQ(o.trajectory_modes.sizes(), (std::vector<int64_t>{2, K, 8, 3})) << name;
     EXPECT_EQ(o.trajectory_scores.sizes(), (std::vector<int64_t>{2, K})) << name;
@@ -193,7 +210,7 @@ TEST(StatusScale, FoldingIntoTheWeightsGivesTheSameOutputs) {
   for (const char* name : {"prix-tiny", "ego-status-mlp"}) {
     ModelConfig c = preset(name);
     c.status_scale = {1, 2, 0.5, 1, 0.1, 0.1, 3, 0.25};
-    PrixModel m(c);
+    DrivingModel m = create_model(c);
     m->eval();
     torch::manual_seed(4);
     auto cam = torch::rand({2, 3, c.image_h, c.image_w});
@@ -203,7 +220,7 @@ TEST(StatusScale, FoldingIntoTheWeightsGivesTheSameOutputs) {
     // By hand: scaling the input by s is the same as an unscaled model on s * status.
     ModelConfig plain = c;
     plain.status_scale.clear();
-    PrixModel u(plain);
+    DrivingModel u = create_model(plain);
     u->eval();
     auto src = m->named_parameters(), dst = u->named_parameters();
     for (auto& p : src) dst[p.key()].copy_(p.value());
@@ -344,4 +361,93 @@ TEST(Weights, BadFilesGiveClearErrors) {
   const std::string missing = tmp_path("missing.safetensors");
   save_tensors(missing, t);
   expect_error(missing, "missing key '_trajectory_head.plan_anchor'");
+}
+
+// The planner heads are one interface, chosen by name: every registered name is a config value
+// the loader accepts and builds its own class under `_trajectory_head`; an unknown one names the
+// known ones.
+TEST(PlannerHeads, RegistryBuildsEachHeadByConfigName) {
+  EXPECT_EQ(planner_head_names(), (std::vector<std::string>{"diffusion", "mlp", "transformer", "lstm"}));
+  for (auto& name : planner_head_names()) {
+    ModelConfig c = preset("prix-tiny");
+    c.planner = name;
+    EXPECT_EQ(model_config_from_yaml(c.to_yaml(), "t").planner, name);
+    PrixModel m(c);
+    PlannerHead& h = *m->_trajectory_head;
+    const bool diffusion = name == "diffusion";
+    EXPECT_EQ(diffusion, h.as<DiffusionTrajectoryHeadImpl>() != nullptr) << name;
+    EXPECT_EQ(name == "mlp", h.as<MlpPlannerHeadImpl>() != nullptr) << name;
+    EXPECT_EQ(name == "transformer", h.as<TransformerPlannerHeadImpl>() != nullptr) << name;
+    EXPECT_EQ(name == "lstm", h.as<LstmPlannerHeadImpl>() != nullptr) << name;
+    EXPECT_EQ(h.num_modes(), diffusion ? c.num_anchors : 1) << name;
+    EXPECT_EQ(h.anchors().defined(), diffusion) << name;
+    EXPECT_EQ(m->anchors().defined(), diffusion) << name;
+    EXPECT_EQ(m->uses_diffusion_timesteps(), diffusion) << name;
+    EXPECT_TRUE(m->reads_camera());
+    int64_t under_head = 0;
+    for (auto& [k, t] : state_dict(*m))
+      if (k.rfind("_trajectory_head.", 0) == 0) under_head += t.numel();
+    EXPECT_EQ(under_head, count_parameters(h)) << name;
+    if (diffusion) {
+      auto a = h.anchors() + 1;
+      m->set_anchors(a);
+      EXPECT_TRUE(torch::equal(m->anchors(), a));
+      EXPECT_THROW(m->set_anchors(torch::zeros({3, 8, 2})), c10::Error);
+    } else {
+      EXPECT_THROW(m->set_anchors(torch::zeros({20, 8, 2})), prix::Error) << name;
+      EXPECT_THROW(m->head_as<DiffusionTrajectoryHeadImpl>(), c10::Error) << name;
+    }
+  }
+  try {
+    make_planner_head("gru", preset("prix-tiny"));
+    ADD_FAILURE() << "no error for an unknown head";
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("'gru'"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("diffusion, mlp, transformer, lstm"), std::string::npos) << e.what();
+  }
+}
+
+// The ego-status MLP is its own model, not a branch of PRIX: create_model picks the class from
+// `architecture`, its weights keep NAVSIM's `_mlp.*` names, and it says it reads no camera.
+TEST(Architectures, CreateModelPicksTheClassAndTheBlindMlpKeepsItsNames) {
+  EXPECT_EQ(architecture_names(), (std::vector<std::string>{"prix", "ego_status_mlp"}));
+  DrivingModel p = create_model(preset("prix-tiny"));
+  EXPECT_NE(p->as<PrixModelImpl>(), nullptr);
+  EXPECT_TRUE(p->reads_camera());
+
+  const ModelConfig c = preset("ego-status-mlp");
+  DrivingModel m = create_model(c);
+  ASSERT_NE(m->as<EgoStatusMlpImpl>(), nullptr);
+  EXPECT_EQ(m->as<PrixModelImpl>(), nullptr);
+  EXPECT_FALSE(m->reads_camera());
+  EXPECT_FALSE(m->anchors().defined());
+  EXPECT_FALSE(m->uses_diffusion_timesteps());
+  EXPECT_THROW(m->set_anchors(torch::zeros({20, 8, 2})), prix::Error);
+  EXPECT_EQ(count_parameters(*m), 542232);
+  std::vector<std::string> names;
+  for (auto& [k, t] : state_dict(*m)) names.push_back(k);
+  EXPECT_EQ(names, (std::vector<std::string>{"_mlp.0.weight", "_mlp.0.bias", "_mlp.2.weight", "_mlp.2.bias", "_mlp.4.weight",
+                                             "_mlp.4.bias", "_mlp.6.weight", "_mlp.6.bias"}));
+  m->eval();
+  torch::NoGradGuard g;
+  auto st = torch::randn({2, 8});
+  auto o = m->forward(torch::zeros({2, 3, 1, 1}), st);  // the camera is not read
+  EXPECT_EQ(o.trajectory.sizes(), (std::vector<int64_t>{2, 8, 3}));
+  EXPECT_EQ(o.trajectory_modes.sizes(), (std::vector<int64_t>{2, 1, 8, 3}));
+  EXPECT_TRUE(torch::equal(o.trajectory_scores, torch::zeros({2, 1})));
+  EXPECT_FALSE(o.agent_states.defined());
+  EXPECT_TRUE(torch::equal(o.trajectory.flatten(1), m->as<EgoStatusMlpImpl>()->_mlp->forward(st)));
+  EXPECT_THROW(m->forward(torch::Tensor(), torch::zeros({2, 7})), c10::Error);
+
+  // Each class takes only its own architecture; an unknown one lists the known ones.
+  EXPECT_THROW(PrixModel{c}, ConfigError);
+  EXPECT_THROW(EgoStatusMlp{preset("prix-tiny")}, ConfigError);
+  ModelConfig bad = c;
+  bad.architecture = "transfuser";
+  try {
+    create_model(bad);
+    ADD_FAILURE() << "no error for an unknown architecture";
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("prix, ego_status_mlp"), std::string::npos) << e.what();
+  }
 }

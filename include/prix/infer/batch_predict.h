@@ -7,7 +7,7 @@
 
 #include "prix/data/loader.h"
 #include "prix/geom/types.h"
-#include "prix/model/prix_model.h"
+#include "prix/model/driving_model.h"
 
 namespace prix::infer {
 
@@ -23,7 +23,7 @@ struct PredictOptions {
 };
 
 // token -> 8 poses (ego frame). The model is put in eval mode and restored to its previous mode.
-std::map<std::string, std::vector<geom::Pose2>> predict_dataset(model::PrixModel& m, const data::SceneDataset& ds,
+std::map<std::string, std::vector<geom::Pose2>> predict_dataset(model::DrivingModel m, const data::SceneDataset& ds,
                                                                 const PredictOptions& opt);
 
 // The FeatureSpec a model preset needs (camera size from the config, BEV size, agents, poses).

@@ -8,7 +8,7 @@
 #include <string>
 
 #include "prix/model/config.h"
-#include "prix/model/prix_model.h"
+#include "prix/model/driving_model.h"
 
 namespace prix::infer {
 
@@ -39,7 +39,7 @@ class Planner {
   // unless `model_config` (YAML path) is given.
   Planner(const std::string& weights, const std::string& model_config, PlannerOptions opts);
   // Takes an existing model (e.g. fresh weights in tests/benchmarks); it is modified in place.
-  Planner(model::PrixModel model, PlannerOptions opts);
+  Planner(model::DrivingModel model, PlannerOptions opts);
 
   // camera [B,3,H,W] float RGB in [0,1], status [B,8]. Throws prix::Error when an output is not
   // finite (a plan of NaN is never returned), naming the sample and its status.
@@ -47,11 +47,11 @@ class Planner {
 
   const model::ModelConfig& config() const { return model_->config(); }
   const PlannerOptions& options() const { return opts_; }
-  model::PrixModel& model() { return model_; }
+  model::DrivingModel& model() { return model_; }
 
  private:
   void prepare();
-  model::PrixModel model_{nullptr};
+  model::DrivingModel model_{nullptr};
   PlannerOptions opts_;
   torch::Device device_{torch::kCPU};
 };

@@ -1,9 +1,11 @@
 // PrixModel: the official V2TransfuserModel of PRIX (spec §1-§5), rooted so that its state-dict
 // keys are the official ones inside `_transfuser_model` (e.g. `_backbone.encoder.conv1.weight`).
 //
-// forward(camera [B,3,H,W] RGB in [0,1], status [B,8]) -> PrixOutputs. In train() mode the
-// diffusion head runs its training pass (both decoder layers' outputs in layer_*); in eval()
-// mode the 2-step truncated-diffusion inference.
+// forward(camera [B,3,H,W] RGB in [0,1], status [B,8]) -> PrixOutputs: the encoder (backbone,
+// token memory, planner grid, decoder), the agent and BEV heads, and one planner head
+// (planner_head.h) chosen by the config's `planner` and registered as `_trajectory_head`. In
+// train() mode the head runs its training pass (the diffusion head: both decoder layers' outputs
+// in layer_*); in eval() mode its inference (diffusion: the 2-step truncated denoising).
 #pragma once
 #include <torch/nn/module.h>
 #include <torch/nn/modules/container/sequential.h>
@@ -12,22 +14,17 @@
 #include <torch/nn/modules/linear.h>
 #include <torch/nn/pimpl.h>
 
+#include <memory>
+#include <typeinfo>
+
 #include "prix/model/backbone.h"
 #include "prix/model/config.h"
+#include "prix/model/driving_model.h"
 #include "prix/model/layers.h"
 #include "prix/model/outputs.h"
-#include "prix/model/planner_heads.h"
-#include "prix/model/trajectory_head.h"
+#include "prix/model/planner_head.h"
 
 namespace prix::model {
-
-struct ForwardOptions {
-  NoiseMode noise = NoiseMode::Zero;  // inference noise (official: Gaussian)
-  torch::Tensor noise_tensor;         // explicit eps [B,K,T,2] (inference and training)
-  torch::Tensor timesteps;            // training: explicit t [B] (else randint(0,50))
-  bool aux_heads = true;              // agent boxes + BEV map (skip at deployment)
-  HeadFastPath fast;                  // exact inference shortcuts
-};
 
 class AgentHeadImpl : public torch::nn::Module {
  public:
@@ -38,10 +35,10 @@ class AgentHeadImpl : public torch::nn::Module {
 };
 TORCH_MODULE(AgentHead);
 
-class PrixModelImpl : public torch::nn::Module {
+class PrixModelImpl : public DrivingModelImpl {
  public:
-  explicit PrixModelImpl(const ModelConfig& cfg);
-  PrixOutputs forward(const torch::Tensor& camera, const torch::Tensor& status, const ForwardOptions& opt = {});
+  explicit PrixModelImpl(const ModelConfig& cfg);  // cfg.architecture must be prix
+  PrixOutputs forward(const torch::Tensor& camera, const torch::Tensor& status, const ForwardOptions& opt = {}) override;
 
   // Intermediate stages (used by forward, the runtime and tests).
   struct Encoded {
@@ -49,10 +46,22 @@ class PrixModelImpl : public torch::nn::Module {
   };
   Encoded encode(const torch::Tensor& camera, const torch::Tensor& status);
 
-  const ModelConfig& config() const { return cfg_; }
-  // The anchors [K,T,2] (diffusion head only; undefined otherwise).
-  torch::Tensor anchors() const;
-  void set_anchors(const torch::Tensor& a);
+  bool reads_camera() const override { return true; }
+  // The planner head's (PlannerHead::anchors; diffusion only).
+  torch::Tensor anchors() const override { return _trajectory_head->anchors(); }
+  void set_anchors(const torch::Tensor& a) override { _trajectory_head->set_anchors(a); }
+  bool uses_diffusion_timesteps() const override { return _trajectory_head->uses_diffusion_timesteps(); }
+  void fold_status_scale() override;  // into _status_encoding.weight
+  void fold_batchnorm() override;     // the encoder's
+
+  // The planner head as its own class, e.g. head_as<DiffusionTrajectoryHeadImpl>(); throws if the
+  // config chose another head.
+  template <class Head>
+  Head& head_as() const {
+    auto* h = _trajectory_head->as<Head>();
+    TORCH_CHECK(h, "model ", cfg_.name, ": planner head '", cfg_.planner, "' is not a ", typeid(Head).name());
+    return *h;
+  }
 
   Backbone _backbone{nullptr};
   torch::nn::Embedding _keyval_embedding{nullptr}, _query_embedding{nullptr};
@@ -61,26 +70,9 @@ class PrixModelImpl : public torch::nn::Module {
   torch::nn::Sequential _bev_semantic_head{nullptr};
   TransformerDecoder _tf_decoder{nullptr};
   AgentHead _agent_head{nullptr};
-  DiffusionTrajectoryHead diffusion_head{nullptr};  // registered as _trajectory_head
-  MlpPlannerHead mlp_head{nullptr};
-  TransformerPlannerHead transformer_head{nullptr};
-  LstmPlannerHead lstm_head{nullptr};
+  std::shared_ptr<PlannerHead> _trajectory_head;  // make_planner_head(cfg.planner)
   torch::nn::Sequential bev_proj{nullptr};
-  torch::nn::Sequential _mlp{nullptr};  // ego_status_mlp architecture only
-
-  bool is_ego_status_mlp() const { return cfg_.architecture == "ego_status_mlp"; }
-
-  // Multiplies config().status_scale into the weight columns of the first layer that reads the
-  // status and clears it: the same function, in the official parameterisation (for export).
-  void fold_status_scale();
-
- private:
-  // The status vector times config().status_scale (unchanged when that is empty).
-  torch::Tensor scaled_status(const torch::Tensor& status) const;
-  ModelConfig cfg_;
 };
 TORCH_MODULE(PrixModel);
-
-int64_t count_parameters(const torch::nn::Module& m, bool trainable_only = false);
 
 }  // namespace prix::model

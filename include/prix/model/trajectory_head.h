@@ -1,4 +1,5 @@
-// `_trajectory_head`: DiffusionDrive's truncated-diffusion planner as PRIX uses it (spec §5.3).
+// `planner: diffusion`, the official `_trajectory_head`: DiffusionDrive's truncated-diffusion
+// planner as PRIX uses it (spec §5.3), one implementation of PlannerHead (planner_head.h).
 // Shapes: K anchors/modes (20), T poses (8), E = d_model (256), grid G [B,E,gh,gw].
 #pragma once
 #include <torch/nn/module.h>
@@ -14,30 +15,9 @@
 #include "prix/model/config.h"
 #include "prix/model/diffusion.h"
 #include "prix/model/layers.h"
+#include "prix/model/planner_head.h"
 
 namespace prix::model {
-
-// How inference draws the diffusion noise eps [B,K,T,2].
-enum class NoiseMode { Zero, Gaussian };
-
-struct HeadInputs {
-  torch::Tensor grid;         // planner grid G [B,E,gh,gw]
-  torch::Tensor agents_query; // [B,A,E]
-  torch::Tensor ego_query;    // [B,1,E]
-};
-
-struct HeadOutput {
-  torch::Tensor trajectory;   // [B,T,3]
-  torch::Tensor modes;        // [B,K,T,3] (K = 1 for single-mode heads)
-  torch::Tensor scores;       // [B,K]
-  std::vector<torch::Tensor> layer_trajectories, layer_scores;  // per refinement layer
-};
-
-// Inference shortcuts (each exact; see docs/runtime.md). The faithful path has all false.
-struct HeadFastPath {
-  bool cache_value_proj = false;   // value_proj(G) once per frame instead of once per step
-  bool skip_last_ddim = false;     // the final DDIM update's result is never used
-};
 
 // Deformable-style single-head point sampler on G.
 class GridSampleCrossBEVAttentionImpl : public torch::nn::Module {
@@ -69,9 +49,17 @@ class DiffDecoderLayerImpl : public torch::nn::Module {
 };
 TORCH_MODULE(DiffDecoderLayer);
 
-class DiffusionTrajectoryHeadImpl : public torch::nn::Module {
+class DiffusionTrajectoryHeadImpl : public PlannerHead {
  public:
   explicit DiffusionTrajectoryHeadImpl(const ModelConfig& cfg);
+
+  // train(): forward_train(in, opt.timesteps, opt.noise_tensor); eval(): forward_test(in,
+  // opt.noise, opt.noise_tensor, opt.fast).
+  HeadOutput plan(const HeadInputs& in, const HeadOptions& opt) override;
+  int64_t num_modes() const override { return plan_anchor.size(0); }
+  torch::Tensor anchors() const override { return plan_anchor; }
+  void set_anchors(const torch::Tensor& a) override;  // copied into plan_anchor (same shape)
+  bool uses_diffusion_timesteps() const override { return true; }
 
   // Training pass: t ~ U{0..49} (torch::randint) then eps ~ N(0,I) (torch::randn), unless given.
   HeadOutput forward_train(const HeadInputs& in, const torch::Tensor& t_override = {},
@@ -100,8 +88,5 @@ TORCH_MODULE(DiffusionTrajectoryHead);
 // A deterministic default anchor set [K,T,2]: constant-speed, constant-curvature arcs. Used by
 // `weights init` until k-means anchors (`prix anchors`) are loaded; official checkpoints carry theirs.
 torch::Tensor default_anchors(int64_t K, int64_t T);
-
-// Mode selection shared by every head: reg [B,K,T,3], cls [B,K] -> reg[argmax cls] [B,T,3].
-torch::Tensor select_best_mode(const torch::Tensor& reg, const torch::Tensor& cls);
 
 }  // namespace prix::model

@@ -3,7 +3,7 @@
 #pragma once
 #include <string>
 
-#include "prix/model/prix_model.h"
+#include "prix/model/driving_model.h"
 
 namespace prix::train {
 
@@ -13,7 +13,7 @@ struct TrainBenchResult {
 };
 
 // precision: fp32, or bf16 / fp16 autocast for the forward (as `mixed_precision: true` trains).
-TrainBenchResult benchmark_train_step(model::PrixModel& m, int batch, int iters, int warmup,
+TrainBenchResult benchmark_train_step(model::DrivingModel m, int batch, int iters, int warmup,
                                       const std::string& precision = "fp32");
 
 }  // namespace prix::train
