@@ -78,13 +78,16 @@ prix::app::Verb v("forward", prix::app::tensor_verb_help("forward"), [](CLI::App
                                  {"bev_semantic_map", out.bev_semantic_map}},
                                 status);
     double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-    save_tensors(o->out,
-                 {{"trajectory", out.trajectory},
-                  {"trajectory_modes", out.trajectory_modes},
-                  {"trajectory_scores", out.trajectory_scores},
-                  {"agent_states", out.agent_states},
-                  {"agent_labels", out.agent_labels},
-                  {"bev_semantic_map", out.bev_semantic_map}},
+    // A model without agent / BEV heads (the ego-status MLP) leaves those outputs undefined.
+    NamedTensors written;
+    for (auto& [name, t] : NamedTensors{{"trajectory", out.trajectory},
+                                        {"trajectory_modes", out.trajectory_modes},
+                                        {"trajectory_scores", out.trajectory_scores},
+                                        {"agent_states", out.agent_states},
+                                        {"agent_labels", out.agent_labels},
+                                        {"bev_semantic_map", out.bev_semantic_map}})
+      if (t.defined()) written.emplace_back(name, t);
+    save_tensors(o->out, written,
                  {{"model", cfg.name}, {"noise", noise.defined() ? "given" : o->noise}, {"seed", std::to_string(o->seed)}});
     log_info("forward of " + cfg.name + " on batch " + std::to_string(cam.size(0)) + " with " + std::to_string(th) +
              " threads: " + std::to_string(ms) + " ms; wrote " + o->out);
