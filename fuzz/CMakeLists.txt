@@ -33,6 +33,10 @@ target_compile_definitions(fuzz_trajectories PRIVATE
 add_executable(fuzz_train_config fuzz_train_config.cpp ${PROJECT_SOURCE_DIR}/src/train/train_config.cpp
   ${PROJECT_SOURCE_DIR}/src/train/optim.cpp ${PROJECT_SOURCE_DIR}/src/model/config.cpp)
 target_link_libraries(fuzz_train_config PRIVATE prix_core ${TORCH_LIBRARIES})
-foreach(t scene_json world_config jpeg navsim_case navsim_log gpkg_geometry trajectories train_config)
+# nuScenes tables: one of the fixture's 11 tables replaced by the input, the rest read from it.
+add_executable(fuzz_nuscenes_tables fuzz_nuscenes_tables.cpp)
+target_link_libraries(fuzz_nuscenes_tables PRIVATE prix_scene)
+target_compile_definitions(fuzz_nuscenes_tables PRIVATE PRIX_FUZZ_NUSCENES="${PROJECT_SOURCE_DIR}/tests/fixtures/nuscenes-mini")
+foreach(t scene_json world_config jpeg navsim_case navsim_log gpkg_geometry trajectories train_config nuscenes_tables)
   target_link_options(fuzz_${t} PRIVATE -fsanitize=fuzzer,address,undefined)
 endforeach()

@@ -183,6 +183,7 @@ struct NuscTables {
     std::string logfile, location, vehicle;
   };
   std::string dir;  // ROOT/VERSION
+  const NuscenesTableBytes* mem = nullptr;  // the tables' bytes, when not read from dir
   std::vector<SceneRec> scenes;
   std::vector<SampleRec> samples;
   std::vector<SdRec> sd;
@@ -197,27 +198,33 @@ struct NuscTables {
   std::string table(const std::string& name) const { return dir + "/" + name + ".json"; }
   void read(const std::string& name, const std::function<void(json&)>& fn) const {
     const std::string path = table(name);
-    std::FILE* f = std::fopen(path.c_str(), "rb");
-    if (!f) throw FileError(path, "missing nuScenes table '" + name + "' (expected in " + dir + ")");
-    std::string where;
+    const std::string* bytes = nullptr;
+    std::FILE* f = nullptr;
+    if (mem) {
+      auto it = mem->find(name);
+      if (it != mem->end()) bytes = &it->second;
+    } else {
+      f = std::fopen(path.c_str(), "rb");
+    }
+    if (!f && !bytes) throw FileError(path, "missing nuScenes table '" + name + "' (expected in " + dir + ")");
     RecordSax sax([&](json& r) {
       try {
         fn(r);
-      } catch (const prix::Error&) {
+      } catch (const FileError&) {
         throw;
-      } catch (const std::exception& e) {
+      } catch (const std::exception& e) {  // nlohmann's, and the field checks' prix::Error
         std::string tok = r.contains("token") && r["token"].is_string() ? r["token"].get<std::string>() : "?";
         throw FileError(path, "record " + tok + ": " + e.what());
       }
     });
     bool ok = false;
     try {
-      ok = json::sax_parse(f, &sax);
+      ok = bytes ? json::sax_parse(*bytes, &sax) : json::sax_parse(f, &sax);  // the same SAX parser
     } catch (...) {
-      std::fclose(f);
+      if (f) std::fclose(f);
       throw;
     }
-    std::fclose(f);
+    if (f) std::fclose(f);
     if (!ok) throw FileError(path, sax.error().empty() ? "not a JSON array of records" : sax.error());
   }
   [[noreturn]] void dangling(const std::string& table_name, const std::string& rec, const std::string& field,
@@ -233,22 +240,47 @@ std::vector<double> V(const json& r, const char* k, size_t n) {
   if (v.size() != n) throw Error(std::string(k) + " must hold " + std::to_string(n) + " numbers");
   return v;
 }
+// An integer field in [lo, hi] (nlohmann's get<int64_t> casts a float as it is: UB past int64).
+int64_t I(const json& r, const char* k, int64_t lo, int64_t hi) {
+  const json& v = r.at(k);
+  const bool ok = v.is_number_unsigned() ? v.get<uint64_t>() <= (uint64_t)hi
+                                         : v.is_number_integer() && v.get<int64_t>() >= lo && v.get<int64_t>() <= hi;
+  if (!ok) throw Error(std::string(k) + " must be an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "], not " + v.dump());
+  return v.get<int64_t>();
+}
+int Iopt(const json& r, const char* k) {
+  return r.contains(k) ? (int)I(r, k, 0, std::numeric_limits<int>::max()) : 0;
+}
+// Microsecond time stamps: non-negative and below 2^62, so differences of two never overflow.
+int64_t utime(const json& r, const char* k) { return I(r, k, 0, int64_t(1) << 62); }
 }  // namespace
 
 NuscenesSource::NuscenesSource(std::string root, std::string version)
     : root_(std::move(root)), version_(std::move(version)), t_(std::make_unique<NuscTables>()) {
-  auto t0 = std::chrono::steady_clock::now();
   while (root_.size() > 1 && root_.back() == '/') root_.pop_back();
-  NuscTables& T = *t_;
-  T.dir = root_ + "/" + version_;
+  const std::string dir = root_ + "/" + version_;
   if (!fs::is_directory(root_)) throw FileError(root_, "no such nuScenes root folder");
-  if (!fs::is_directory(T.dir)) {
+  if (!fs::is_directory(dir)) {
     std::string hint;
     for (const char* v : {"v1.0-trainval", "v1.0-mini", "v1.0-test"})
       if (v != version_ && fs::is_directory(root_ + "/" + v)) hint += std::string(hint.empty() ? "" : ", ") + v;
-    throw FileError(T.dir, "no table folder for version " + version_ +
-                               (hint.empty() ? "" : " (found " + hint + ": add ,version=" + hint.substr(0, hint.find(',')) + ")"));
+    throw FileError(dir, "no table folder for version " + version_ +
+                             (hint.empty() ? "" : " (found " + hint + ": add ,version=" + hint.substr(0, hint.find(',')) + ")"));
   }
+  open(nullptr);
+}
+
+NuscenesSource::NuscenesSource(std::string root, std::string version, const NuscenesTableBytes& tables)
+    : root_(std::move(root)), version_(std::move(version)), t_(std::make_unique<NuscTables>()) {
+  while (root_.size() > 1 && root_.back() == '/') root_.pop_back();
+  open(&tables);
+}
+
+void NuscenesSource::open(const NuscenesTableBytes* tables) {
+  auto t0 = std::chrono::steady_clock::now();
+  NuscTables& T = *t_;
+  T.dir = root_ + "/" + version_;
+  T.mem = tables;
   T.read("sensor", [&](json& r) { T.sensor_channel[S(r, "token")] = S(r, "channel"); });
   T.read("calibrated_sensor", [&](json& r) {
     NuscTables::CsRec c;
@@ -278,9 +310,9 @@ NuscenesSource::NuscenesSource(std::string root, std::string version)
     d.cs_token = cst;
     d.filename = S(r, "filename");
     d.channel = it->second.channel;
-    d.timestamp = r.at("timestamp").get<int64_t>();
-    d.width = r.value("width", 0);
-    d.height = r.value("height", 0);
+    d.timestamp = utime(r, "timestamp");
+    d.width = Iopt(r, "width");
+    d.height = Iopt(r, "height");
     T.sd.push_back(std::move(d));
   });
   std::unordered_set<std::string> poses;
@@ -315,8 +347,9 @@ NuscenesSource::NuscenesSource(std::string root, std::string version)
     s.log_token = S(r, "log_token");
     s.first = S(r, "first_sample_token");
     s.last = S(r, "last_sample_token");
-    s.nbr_samples = r.value("nbr_samples", 0);
+    s.nbr_samples = Iopt(r, "nbr_samples");
     if (!T.logs.count(s.log_token)) T.dangling("scene", s.token, "log_token", s.log_token, "log");
+    if (T.scene_idx.count(s.token)) throw FileError(T.table("scene"), "record " + s.token + ": duplicate token");
     T.scene_idx[s.token] = (int)T.scenes.size();
     T.scenes.push_back(std::move(s));
   });
@@ -326,9 +359,10 @@ NuscenesSource::NuscenesSource(std::string root, std::string version)
     s.scene_token = S(r, "scene_token");
     s.prev = S(r, "prev");
     s.next = S(r, "next");
-    s.timestamp = r.at("timestamp").get<int64_t>();
+    s.timestamp = utime(r, "timestamp");
     auto it = T.scene_idx.find(s.scene_token);
     if (it == T.scene_idx.end()) T.dangling("sample", s.token, "scene_token", s.scene_token, "scene");
+    if (T.sample_idx.count(s.token)) throw FileError(T.table("sample"), "record " + s.token + ": duplicate token");
     s.scene = it->second;
     T.sample_idx[s.token] = (int)T.samples.size();
     T.samples.push_back(std::move(s));
@@ -356,8 +390,8 @@ NuscenesSource::NuscenesSource(std::string root, std::string version)
     std::copy(t.begin(), t.end(), a.t);
     std::copy(sz.begin(), sz.end(), a.size);
     std::copy(q.begin(), q.end(), a.q);
-    a.lidar = r.value("num_lidar_pts", 0);
-    a.radar = r.value("num_radar_pts", 0);
+    a.lidar = Iopt(r, "num_lidar_pts");
+    a.radar = Iopt(r, "num_radar_pts");
     const std::string vis = r.value("visibility_token", "");
     auto vit = T.visibility_level.find(vis);
     if (vit == T.visibility_level.end()) T.dangling("sample_annotation", a.token, "visibility_token", vis, "visibility");
@@ -367,6 +401,7 @@ NuscenesSource::NuscenesSource(std::string root, std::string version)
     a.sample = sit->second;
     if (!T.instance_category.count(a.instance_token))
       T.dangling("sample_annotation", a.token, "instance_token", a.instance_token, "instance");
+    if (T.ann_idx.count(a.token)) throw FileError(T.table("sample_annotation"), "record " + a.token + ": duplicate token");
     T.ann_idx[a.token] = (int)T.anns.size();
     T.anns.push_back(std::move(a));
   });
@@ -377,6 +412,7 @@ NuscenesSource::NuscenesSource(std::string root, std::string version)
     T.samples[a.sample].anns.push_back((int)i);
   }
   // Keyframes of each scene: first_sample_token, then sample.next inside the scene.
+  std::vector<char> on_chain(T.samples.size(), 0);
   for (auto& sc : T.scenes) {
     auto it = T.sample_idx.find(sc.first);
     if (it == T.sample_idx.end()) T.dangling("scene", sc.token, "first_sample_token", sc.first, "sample");
@@ -390,9 +426,16 @@ NuscenesSource::NuscenesSource(std::string root, std::string version)
         if (!s.data.count(ch))
           throw FileError(T.table("sample_data"), "no keyframe " + std::string(ch) + " record for sample " + s.token + " (" + sc.name + ")");
       sc.samples.push_back(k);
+      on_chain[k] = 1;
       k = s.next.empty() ? -1 : T.sample_idx.at(s.next);
     }
   }
+  // Scene::load finds a keyframe on its scene's chain: a sample off it (has() accepts its token)
+  // would have no place in the scene and no checked sample_data.
+  for (size_t k = 0; k < T.samples.size(); ++k)
+    if (!on_chain[k])
+      throw FileError(T.table("sample"), "record " + T.samples[k].token + ": not on the sample.next chain of its scene " +
+                                             T.scenes[T.samples[k].scene].name + " (from first_sample_token)");
   open_seconds_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
@@ -480,7 +523,7 @@ const NuscenesSource::CanData& NuscenesSource::can_of(const std::string& scene_n
              ve = m.at("vel").get<std::vector<double>>();
         if (a.size() != 3 || rr.size() != 3 || ve.size() != 3) throw Error("accel, rotation_rate and vel must hold 3 numbers");
         for (int i = 0; i < 3; ++i) v[i] = a[i], v[3 + i] = rr[i], v[6 + i] = ve[i];
-        p.push_back({m.at("utime").get<int64_t>(), v});
+        p.push_back({utime(m, "utime"), v});
       } catch (const std::exception& e) {
         throw FileError(d->pose_file, std::string("bad pose message: ") + e.what());
       }
@@ -492,7 +535,7 @@ const NuscenesSource::CanData& NuscenesSource::can_of(const std::string& scene_n
     std::vector<std::pair<int64_t, double>> s;
     for (auto& m : read_can_list(d->steer_file)) {
       try {
-        s.push_back({m.at("utime").get<int64_t>(), m.at("value").get<double>()});
+        s.push_back({utime(m, "utime"), m.at("value").get<double>()});
       } catch (const std::exception& e) {
         throw FileError(d->steer_file, std::string("bad steeranglefeedback message: ") + e.what());
       }

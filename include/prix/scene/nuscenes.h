@@ -52,10 +52,17 @@ void quaternion_to_matrix(const double q[4], double R[9]);
 
 struct NuscTables;  // the parsed tables (nuscenes.cpp)
 
+// A version's tables as bytes: table name ("sample_data", ...) -> the JSON text of NAME.json.
+using NuscenesTableBytes = std::map<std::string, std::string>;
+
 class NuscenesSource : public SceneSource {
  public:
   // Reads ROOT/VERSION/*.json. Throws FileError naming the missing table, the bad record or token.
   NuscenesSource(std::string root, std::string version);
+  // The same reader (parser, indexes, token checks) on tables held in memory, for the fuzzer
+  // (fuzz/fuzz_nuscenes_tables.cpp) and tests: ROOT is only where images and can_bus/ are looked
+  // for, errors name ROOT/VERSION/NAME.json as if the table were read from there.
+  NuscenesSource(std::string root, std::string version, const NuscenesTableBytes& tables);
   ~NuscenesSource() override;
   std::string name() const override;
   // train, val, mini_train, mini_val (test too for v1.0-test): keyframes of the split's scenes
@@ -74,6 +81,8 @@ class NuscenesSource : public SceneSource {
   double open_seconds() const { return open_seconds_; }
 
  private:
+  // Reads, indexes and checks the tables: from `tables` where given, else from ROOT/VERSION.
+  void open(const NuscenesTableBytes* tables);
   std::string root_, version_;
   std::unique_ptr<NuscTables> t_;
   double open_seconds_ = 0;
