@@ -25,7 +25,8 @@ using namespace prix;
 using namespace prix::eval;
 
 struct Opts {
-  std::string cases, data, split = "test", agent, metric, out, traffic = "non-reactive";
+  std::string cases, data, split = "test", agent, metric, out, traffic;  // traffic "": the mode's default
+  bool two_stage = false;
   int threads = 1, worst = 5, bench = 0;
   report::ReportOptions report;
   bool no_report = false;
@@ -245,8 +246,12 @@ prix::app::Verb v("eval", "score agents with PDMS / EPDMS / nuScenes", [](CLI::A
   sub.add_option("--agent", o->agent, "expert | constant-velocity | pdm-closed | checkpoint:WEIGHTS | FILE (.safetensors / .json); default with --cases: the case's own trajectory");
   sub.add_option("--metric", o->metric, "pdms | epdms | nuscenes (default: pdms; nuscenes for nuScenes cases)");
   sub.add_option("--traffic", o->traffic,
-                 "EPDMS traffic: non-reactive (log replay, one-stage default) or reactive (NAVSIM v2.2's IDM vehicles)")
-      ->capture_default_str();
+                 "EPDMS traffic: non-reactive (log replay; one-stage default) or reactive (NAVSIM v2.2's IDM vehicles; "
+                 "--two-stage default)");
+  sub.add_flag("--two-stage", o->two_stage,
+               "NAVSIM v2.2's two-stage EPDMS: score each scene of --split, its frame 0.5 s earlier and its synthetic "
+               "follow-ups, and weight the follow-ups by where the agent's plan ends (a world generated with "
+               "two_stage.enabled: true; needs --data and --metric epdms)");
   sub.add_option("--out", o->out, "report folder (summary.json, scenes.csv, summary.md, report.html)")->required();
   prix::app::add_threads_option(sub, o->threads, "scenes scored in parallel (default 1)");
   sub.add_option("--worst", o->worst, "PNG pictures of the N worst scenes")->capture_default_str()->check(CLI::Range(0, 1000));
@@ -285,6 +290,9 @@ prix::app::Verb v("eval", "score agents with PDMS / EPDMS / nuScenes", [](CLI::A
     opt.worst_pngs = o->worst;
     opt.bench_repeats = o->bench;
     opt.version = o->metric == "epdms" ? ScorerVersion::V2_2 : ScorerVersion::V1_1;
+    if (o->two_stage && (o->data.empty() || o->metric != "epdms"))
+      throw Error("--two-stage is NAVSIM v2.2's EPDMS aggregation: it needs --data and --metric epdms");
+    if (o->traffic.empty()) o->traffic = o->two_stage ? "reactive" : "non-reactive";  // NAVSIM's defaults
     if (o->traffic != "non-reactive" && o->traffic != "reactive")
       throw Error("unknown --traffic '" + o->traffic + "': use non-reactive or reactive");
     if (o->traffic == "reactive" && opt.version != ScorerVersion::V2_2)
@@ -364,6 +372,13 @@ prix::app::Verb v("eval", "score agents with PDMS / EPDMS / nuScenes", [](CLI::A
     }
     if (o->metric == "nuscenes") return eval_nuscenes_data(*o);
     const auto source = data::open_scene_source(o->data);
+    // Two-stage: the split's groups (checked before any work), scored as the split <split>_two_stage.
+    std::vector<TwoStageEntry> groups;
+    if (o->two_stage) {
+      for (auto& g : source->two_stage_groups(o->split)) groups.push_back({g.orig, g.prev, g.followups});
+      if (groups.empty()) throw Error("--two-stage: split '" + o->split + "' of " + source->name() + " has no scenes");
+      o->split += "_two_stage";
+    }
     AgentFn agent;
     ScenePlan plan;
     if (o->agent.rfind("checkpoint:", 0) == 0) {
@@ -392,8 +407,21 @@ prix::app::Verb v("eval", "score agents with PDMS / EPDMS / nuScenes", [](CLI::A
           info[i] = {s.scenario, s.weather};
           return s;
         }, agent, opt, [&](size_t i) { return ids[i]; });
+    std::map<std::string, std::string> extra = {{"data", source->name()}, {"split", o->split}, {"agent", o->agent},
+                                                {"traffic", o->traffic}};
+    if (o->two_stage) {
+      const TwoStageSummary ts = aggregate_two_stage(res, groups);
+      char buf[64];
+      std::snprintf(buf, sizeof buf, "%.6f", ts.epdms), extra["two_stage_epdms"] = buf;
+      std::snprintf(buf, sizeof buf, "%.6f", ts.stage1), extra["two_stage_stage1_mean"] = buf;
+      std::snprintf(buf, sizeof buf, "%.6f", ts.stage2), extra["two_stage_stage2_weighted_mean"] = buf;
+      extra["two_stage_entries"] = std::to_string(ts.used) + " of " + std::to_string(ts.entries);
+      std::printf("two-stage EPDMS %.4f (%.2f on 0-100) over %d of %d groups (stage 1 mean %.4f, stage 2 weighted mean %.4f)%s\n",
+                  ts.epdms, 100 * ts.epdms, ts.used, ts.entries, ts.stage1, ts.stage2,
+                  ts.left_out_scenes ? (", " + std::to_string(ts.left_out_scenes) + " scene(s) without a valid pair left out").c_str()
+                                     : "");
+    }
     double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    std::map<std::string, std::string> extra = {{"data", source->name()}, {"split", o->split}, {"agent", o->agent}};
     if (!o->submission.empty()) extra["submission"] = o->submission;
     write_navsim_report(o->out, res, opt, extra, wall);
     write_report(*o, res, agent, opt.version,

@@ -16,7 +16,7 @@ struct WorldOpts {
   std::string config, out, dir, scene, picture;
   int scenes = 0, shards = 1, shard = 0, threads = 1;
   uint64_t seed = 0;
-  bool no_progress = false, curate = false, hide_hazards = false;
+  bool no_progress = false, curate = false, hide_hazards = false, two_stage = false;
 };
 }  // namespace
 
@@ -35,6 +35,9 @@ static prix::app::Verb world_verb("world", "synthetic driving world: generate a 
   gen->add_flag("--curate", o->curate,
                 "keep only scenes that constant velocity fails and the expert passes (NAVSIM's curation; "
                 "thresholds in the config's curation: section, default PDMS 0.8); --scenes counts kept scenes");
+  gen->add_flag("--two-stage", o->two_stage,
+                "also write each scene's frame 0.5 s earlier and its synthetic follow-ups, for `prix eval --two-stage` "
+                "(= two_stage.enabled: true in the config)");
   gen->add_flag("--hide-hazards", o->hide_hazards,
                 "probe: render the images without the scenario's hazard (same scenes and tokens otherwise), to test "
                 "whether a planner sees it");
@@ -47,6 +50,7 @@ static prix::app::Verb world_verb("world", "synthetic driving world: generate a 
     if (gen->parsed()) {
       world::WorldConfig cfg = world::load_world_config(o->config);
       if (o->curate) cfg.curation.enabled = true;
+      if (o->two_stage) cfg.two_stage.enabled = true;
       world::DatasetOptions d;
       if (cfg.curation.enabled) d.filter = eval::curation_filter(cfg.curation);
       d.out = o->out, d.scenes = o->scenes, d.seed = o->seed, d.shards = o->shards, d.shard = o->shard;

@@ -10,6 +10,7 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
+#include <set>
 #include <sstream>
 #include <thread>
 
@@ -18,6 +19,7 @@
 #include "prix/core/image_io.h"
 #include "prix/core/progress.h"
 #include "prix/core/safetensors.h"
+#include "prix/geom/se2.h"
 #include "prix/scene/scene_json.h"
 
 namespace fs = std::filesystem;
@@ -192,6 +194,9 @@ std::vector<SceneResult> score_scenes(size_t count, const std::function<scene::S
         if (opt.version == ScorerVersion::V2_2 && s.previous_frame) score_previous_frame(*s.previous_frame, s, agent, opt.traffic, st);
         r.row = st.row;
         r.pdm_row = st.pdm_row;
+        const geom::Pose2& ego = s.current().rear_axle;
+        r.start_position = {ego.x, ego.y};
+        r.planned_endpoint = geom::to_global(ego, geom::Vec2{traj.back().x, traj.back().y});
         r.simulated = std::move(st.simulated);
         r.valid = true;
         r.scorer = scorer;
@@ -267,6 +272,54 @@ double two_stage_epdms(const std::vector<TwoStageEntry>& entries, const TwoStage
     ++n;
   }
   return n ? total / n : std::nan("");
+}
+
+TwoStageSummary aggregate_two_stage(std::vector<SceneResult>& results, const std::vector<TwoStageEntry>& entries) {
+  std::map<std::string, SceneResult*> by_token;
+  for (auto& r : results) by_token[r.token] = &r;
+  std::set<std::string> left_out;
+  auto pair_ec = [&](const std::string& later, const std::string& earlier) {
+    auto a = by_token.find(later), b = by_token.find(earlier);
+    SceneResult* ra = a == by_token.end() ? nullptr : a->second;
+    SceneResult* rb = b == by_token.end() ? nullptr : b->second;
+    const bool ok = ra && rb && ra->valid && rb->valid && ra->simulated.size() == kNumStates && rb->simulated.size() == kNumStates;
+    if (!ok) {
+      left_out.insert(later), left_out.insert(earlier);
+      return;
+    }
+    const double ec = extended_comfort(ra->simulated, rb->simulated, ra->start_time_s - rb->start_time_s).ec;
+    for (SceneResult* r : {ra, rb}) r->row.ec = ec, r->row.score = epdms_final(r->row);
+  };
+  for (auto& e : entries) {
+    pair_ec(e.orig, e.prev);
+    for (auto& [now, prev] : e.followups) pair_ec(now, prev);
+  }
+  TwoStageInputs in;
+  for (auto& r : results) {
+    if (!r.valid || left_out.count(r.token)) continue;
+    in.score[r.token] = r.row.score;
+    if (r.synthetic) in.start_position[r.token] = r.start_position;
+    else in.planned_endpoint[r.token] = r.planned_endpoint;
+  }
+  TwoStageSummary out;
+  out.entries = static_cast<int>(entries.size());
+  out.left_out_scenes = static_cast<int>(left_out.size());
+  out.epdms = two_stage_epdms(entries, in);
+  double s1 = 0, s2 = 0;
+  int n1 = 0, n2 = 0;
+  for (auto& e : entries) {
+    // The entry's follow-up means alone: the same aggregation with the stage-1 scores set to 1.
+    TwoStageInputs unit = in;
+    for (auto* t : {&e.orig, &e.prev})
+      if (unit.score.count(*t)) unit.score[*t] = 1.0;
+    const double g = two_stage_epdms({e}, unit), full = two_stage_epdms({e}, in);
+    if (!std::isnan(full)) ++out.used;
+    if (in.score.count(e.orig) && in.score.count(e.prev)) s1 += (in.score[e.orig] + in.score[e.prev]) / 2, ++n1;
+    if (!std::isnan(g)) s2 += g, ++n2;
+  }
+  if (n1) out.stage1 = s1 / n1;
+  if (n2) out.stage2 = s2 / n2;
+  return out;
 }
 
 namespace {

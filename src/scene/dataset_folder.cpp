@@ -4,6 +4,8 @@
 #include <filesystem>
 #include <sstream>
 
+#include <nlohmann/json.hpp>
+
 #include "prix/core/atomic_file.h"
 #include "prix/core/error.h"
 #include "prix/core/image_io.h"
@@ -57,11 +59,73 @@ FolderSource::FolderSource(std::string dir) : dir_(std::move(dir)) {
 
 bool FolderSource::has(const std::string& token) const { return file_exists(scene_dir(dir_, token) + "/scene.json"); }
 
+namespace {
+const std::string kTwoStageSuffix = "_two_stage";
+
+bool ends_with(const std::string& s, const std::string& tail) {
+  return s.size() > tail.size() && s.compare(s.size() - tail.size(), tail.size(), tail) == 0;
+}
+
+TwoStageGroup read_group(const std::string& dir, const std::string& token) {
+  const std::string path = scene_dir(dir, token) + "/two_stage.json";
+  if (!file_exists(path))
+    throw FileError(path, "missing: scene '" + token + "' has no follow-up scenes (generate the world with two_stage.enabled: true)");
+  TwoStageGroup g;
+  g.orig = token;
+  try {
+    const auto j = nlohmann::json::parse(read_file(path));
+    g.prev = j.at("previous").get<std::string>();
+    for (auto& f : j.at("followups")) {
+      if (!f.is_array() || f.size() != 2) throw Error("each follow-up must be [now token, previous token]");
+      g.followups.emplace_back(f.at(0).get<std::string>(), f.at(1).get<std::string>());
+    }
+  } catch (const FileError&) {
+    throw;
+  } catch (const std::exception& e) {
+    throw FileError(path, std::string("not a two-stage mapping: ") + e.what());
+  }
+  auto valid = [&](const std::string& t, size_t len, const char* what) {
+    if (t.size() != len || t.find_first_of("/\\.") != std::string::npos)
+      throw FileError(path, std::string(what) + " token '" + t + "' must have " + std::to_string(len) + " characters");
+  };
+  valid(g.prev, token.size(), "previous-frame");
+  for (auto& [now, prev] : g.followups) valid(now, 17, "follow-up"), valid(prev, 17, "follow-up");
+  return g;
+}
+}  // namespace
+
+std::vector<std::string> FolderSource::tokens(const std::string& split) const {
+  if (ends_with(split, kTwoStageSuffix) && !file_exists(dir_ + "/splits/" + split + ".txt")) {
+    std::vector<std::string> out;
+    for (auto& g : two_stage_groups(split.substr(0, split.size() - kTwoStageSuffix.size()))) {
+      out.push_back(g.orig);
+      out.push_back(g.prev);
+      for (auto& [now, prev] : g.followups) out.push_back(now), out.push_back(prev);
+    }
+    return out;
+  }
+  return list_split(dir_, split);
+}
+
+std::vector<TwoStageGroup> FolderSource::two_stage_groups(const std::string& split) const {
+  if (read_file(dir_ + "/manifest.json").find("\"two_stage\"") == std::string::npos)
+    throw FileError(dir_, "not a two-stage world: it has no follow-up scenes (generate it with `prix world generate --two-stage` "
+                          "or two_stage.enabled: true in the world config)");
+  std::vector<TwoStageGroup> out;
+  for (auto& t : list_split(dir_, split)) out.push_back(read_group(dir_, t));
+  return out;
+}
+
 std::vector<std::string> FolderSource::splits() const {
   std::vector<std::string> out;
   std::error_code ec;
   for (auto& e : fs::directory_iterator(dir_ + "/splits", ec))
     if (e.path().extension() == ".txt") out.push_back(e.path().stem().string());
+  // A two-stage world offers <split>_two_stage beside each split (scene/dataset_folder.h).
+  if (read_file(dir_ + "/manifest.json").find("\"two_stage\"") != std::string::npos) {
+    const size_t n = out.size();
+    for (size_t i = 0; i < n; ++i) out.push_back(out[i] + kTwoStageSuffix);
+  }
   std::sort(out.begin(), out.end());
   return out;
 }

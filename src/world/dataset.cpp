@@ -127,6 +127,10 @@ std::string manifest_text(const WorldConfig& cfg, const std::vector<PlannedScene
                  {"format", "jpeg"}, {"jpeg_quality", cfg.jpeg_quality}};
   j["frames"] = {{"history", 4}, {"future", 10}, {"interval_s", 0.5}, {"current_index", 3}};
   j["config_yaml"] = world_config_yaml(cfg);
+  if (cfg.two_stage.enabled)
+    j["two_stage"] = {{"followup_offsets_m", cfg.two_stage.followup_offsets_m},
+                      {"splits", "<split>_two_stage: each scene, its previous frame and its synthetic follow-ups"},
+                      {"mapping", "scenes/<token>/two_stage.json"}};
   if (hide_hazards) j["probe"] = "hide_hazards: images rendered without the scenario's hazard";
   if (cur) {
     auto& c = j["curation"];
@@ -202,11 +206,9 @@ std::vector<PlannedScene> cached_curated_plan(const WorldConfig& cfg, const Data
   return plan;
 }
 
-void write_scene(const WorldConfig& cfg, const std::string& dir, const PlannedScene& p, bool hide_hazards) {
-  GenerateOptions go;
-  go.hide_hazards = hide_hazards;
-  scene::Scene s = generate_scene(cfg, p.seed, go);
-  const std::string sd = scene::scene_dir(dir, p.token);
+// One scene folder: the cameras, then scene.json.
+void write_scene_dir(const WorldConfig& cfg, const std::string& dir, scene::Scene& s) {
+  const std::string sd = scene::scene_dir(dir, s.token);
   make_dirs(sd);
   for (auto& c : s.cameras) {
     c.image_path = c.name + ".jpg";
@@ -220,6 +222,29 @@ void write_scene(const WorldConfig& cfg, const std::string& dir, const PlannedSc
   if (!cfg.render)
     for (auto& c : s.cameras) c.image_path.clear();
   write_file_atomic(sd + "/scene.json", scene::scene_to_json(s) + "\n");
+}
+
+// A planned scene and, with two_stage, its previous frame, follow-ups and DIR/scenes/<token>/
+// two_stage.json (scene/dataset_folder.h); the scene's own scene.json comes last, so its presence
+// means the whole episode is on disk (resume).
+void write_scene(const WorldConfig& cfg, const std::string& dir, const PlannedScene& p, bool hide_hazards) {
+  GenerateOptions go;
+  go.hide_hazards = hide_hazards;
+  Episode ep = generate_episode(cfg, p.seed, go);
+  if (cfg.two_stage.enabled) {
+    nlohmann::ordered_json j;
+    j["previous"] = ep.previous->token;
+    j["followups"] = nlohmann::json::array();
+    write_scene_dir(cfg, dir, *ep.previous);
+    for (auto& [now, prev] : ep.followups) {
+      write_scene_dir(cfg, dir, now);
+      write_scene_dir(cfg, dir, prev);
+      j["followups"].push_back({now.token, prev.token});
+    }
+    make_dirs(scene::scene_dir(dir, p.token));
+    write_file_atomic(scene::scene_dir(dir, p.token) + "/two_stage.json", j.dump(1) + "\n");
+  }
+  write_scene_dir(cfg, dir, ep.scene);
 }
 }  // namespace
 

@@ -128,11 +128,11 @@ void leader(const Actor& me, size_t self, const std::vector<Actor>& all, const N
 }
 }  // namespace
 
-std::vector<StepRecord> simulate(std::vector<Actor>& actors, const Net& net, const Lights& lights) {
+std::vector<StepRecord> simulate(std::vector<Actor>& actors, const Net& net, const Lights& lights, int first, int last) {
   std::vector<StepRecord> rec;
-  rec.reserve(kSteps + 1);
+  rec.reserve(std::max(0, last - first + 1));
   for (auto& a : actors) update_pose(a);
-  for (int k = 0; k <= kSteps; ++k) {
+  for (int k = first; k <= last; ++k) {
     const double t = kT0 + k * kDt;
     StepRecord r;
     for (auto& a : actors) {
@@ -143,7 +143,7 @@ std::vector<StepRecord> simulate(std::vector<Actor>& actors, const Net& net, con
     r.ego_rear = e.path.pose(e.s);
     r.ego_v = e.v, r.ego_a = e.a, r.ego_kappa = e.kappa;
     rec.push_back(std::move(r));
-    if (k == kSteps) break;
+    if (k == last) break;
     std::vector<double> acc(actors.size(), 0.0);
     for (size_t i = 0; i < actors.size(); ++i) {
       Actor& a = actors[i];

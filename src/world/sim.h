@@ -53,10 +53,15 @@ struct StepRecord {
 };
 
 constexpr double kDt = 0.1;
-constexpr int kSteps = 65;           // t = -1.5 ... 5.0
+constexpr int kSteps = 65;           // t = -1.5 ... 5.0: one scene's 4 history + 10 future frames
+constexpr int kFollowupSteps = 105;  // t = ... 9.0: two-stage follow-ups start at t = 4.0 (dataset two_stage)
 constexpr double kT0 = -1.5;
 
-// Runs the simulation; actors[0] is the ego (its path point is the rear axle).
-std::vector<StepRecord> simulate(std::vector<Actor>& actors, const Net& net, const Lights& lights);
+// Runs the simulation from step `first` (t = kT0 + first * kDt, the actors in their state at that
+// time) to step `last`, and returns the records of steps first..last; the actors are left in their
+// state at `last`, so simulate(a, .., 0, m) then simulate(a, .., m, n) records what one run
+// 0..n does (step m twice). actors[0] is the ego (its path point is the rear axle).
+std::vector<StepRecord> simulate(std::vector<Actor>& actors, const Net& net, const Lights& lights, int first = 0,
+                                 int last = kSteps);
 
 }  // namespace prix::world

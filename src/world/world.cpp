@@ -85,6 +85,20 @@ WorldConfig world_config_from(ConfigReader& r) {
     cu.get("max_candidates_per_scene", c.curation.max_candidates_per_scene, 1, 10000);
     cu.finish();
   }
+  if (r.has("two_stage")) {
+    ConfigReader ts = r.child("two_stage");
+    ts.get("enabled", c.two_stage.enabled);
+    if (ts.has("followup_offsets_m")) {
+      c.two_stage.followup_offsets_m.clear();
+      ts.get("followup_offsets_m", c.two_stage.followup_offsets_m);
+      for (double d : c.two_stage.followup_offsets_m)
+        if (!(std::fabs(d) <= 20.0))
+          throw ConfigError(r.source(), ts.field("followup_offsets_m"), "offsets must be within +-20 m");
+      if (c.two_stage.followup_offsets_m.empty() || c.two_stage.followup_offsets_m.size() > 16)
+        throw ConfigError(r.source(), ts.field("followup_offsets_m"), "needs 1 to 16 offsets");
+    }
+    ts.finish();
+  }
   r.get("max_attempts", c.max_attempts, 1, 1000);
   r.get("agents_hz", c.agents_hz, 2, 10);
   if (c.agents_hz != 2 && c.agents_hz != 10) throw ConfigError(r.source(), r.field("agents_hz"), "must be 2 or 10");
@@ -116,6 +130,12 @@ std::string world_config_yaml(const WorldConfig& c) {
     o << "  constant_velocity_below: " << buf << "\n";
     std::snprintf(buf, sizeof buf, "%g", c.curation.expert_at_least);
     o << "  expert_at_least: " << buf << "\n  max_candidates_per_scene: " << c.curation.max_candidates_per_scene << "\n";
+  }
+  if (c.two_stage.enabled) {
+    o << "two_stage:\n  enabled: true\n  followup_offsets_m: [";
+    for (size_t i = 0; i < c.two_stage.followup_offsets_m.size(); ++i)
+      std::snprintf(buf, sizeof buf, "%s%g", i ? ", " : "", c.two_stage.followup_offsets_m[i]), o << buf;
+    o << "]\n";
   }
   return o.str();
 }
@@ -766,7 +786,148 @@ geom::Polyline thin(const geom::Polyline& l, double step) { return geom::resampl
 
 }  // namespace
 
-scene::Scene generate_scene(const WorldConfig& cfg, uint64_t seed, const GenerateOptions& opt) {
+namespace {
+
+// One simulated episode: the scenario set-up and the recorded steps rec[k] = step first + k.
+struct Run {
+  const Setup* su = nullptr;
+  const std::vector<StepRecord>* rec = nullptr;
+  int first = 0;
+};
+
+// The ego's record at `step`; a step before the run (the -2.0 s history frame of the previous
+// frame: the simulation starts at -1.5 s) is extrapolated back from the run's first step at
+// constant acceleration (constant speed where that would reverse), straight along the heading.
+StepRecord record_at(const Run& run, int step) {
+  const int i = step - run.first;
+  if (i >= 0) return run.rec->at((size_t)i);
+  const StepRecord& r0 = run.rec->front();
+  const double dt = -i * kDt;
+  double a = r0.ego_a, v = r0.ego_v - a * dt;
+  if (v < 0) a = 0, v = r0.ego_v;
+  const double back = r0.ego_v * dt - 0.5 * a * dt * dt;
+  StepRecord r = r0;
+  r.ego_rear = {r0.ego_rear.x - back * std::cos(r0.ego_rear.heading), r0.ego_rear.y - back * std::sin(r0.ego_rear.heading),
+                r0.ego_rear.heading};
+  r.ego_v = v, r.ego_a = a;
+  for (size_t j = 0; j < r.center.size(); ++j) r.center[j].x -= r.vx[j] * dt, r.center[j].y -= r.vy[j] * dt;
+  return r;
+}
+
+// The scene whose current frame is simulation step `current` (t = kT0 + current * kDt), in the
+// episode's local frame, without cameras: 4 history + 10 future frames at 2 Hz.
+scene::Scene assemble_scene(const WorldConfig& cfg, const Run& run, int current, uint64_t seed, const std::string& token,
+                            const std::string& kind, const std::string& weather) {
+  const Setup& su = *run.su;
+  scene::Scene s;
+  char hex[17];
+  std::snprintf(hex, sizeof hex, "%016llx", (unsigned long long)seed);
+  s.token = token;
+  // One log per episode: its frames (the scene, its previous frame) pair for EC, and scenes of
+  // other episodes never do, whatever their start times.
+  s.log_name = "prixworld_" + kind + "_" + hex;
+  s.scenario = kind;
+  s.weather = weather;
+  s.current_index = 3;
+  s.frame_interval_s = 0.5;
+  s.agent_rate_hz = cfg.agents_hz;
+  const int agent_step = cfg.agents_hz == 10 ? 1 : 5;
+  const int k0 = current - 15, k1 = current + 50;
+  for (int k = k0; k <= k1; k += agent_step) {
+    const StepRecord sr = record_at(run, k);
+    scene::AgentFrame f;
+    f.t_s = (k - current) / 10.0;
+    for (size_t j = 1; j < su.actors.size(); ++j) {
+      const Actor& a = su.actors[j];
+      const Pose2& c = sr.center[j];
+      if (std::hypot(c.x - sr.ego_rear.x, c.y - sr.ego_rear.y) > 100) continue;
+      scene::Agent ag;
+      ag.token = a.token;
+      ag.type = a.type;
+      ag.box = {c, a.length, a.width};
+      ag.height = a.height;
+      ag.vx = scene::is_static_type(a.type) ? 0.0 : sr.vx[j];
+      ag.vy = scene::is_static_type(a.type) ? 0.0 : sr.vy[j];
+      f.agents.push_back(ag);
+    }
+    s.agent_frames.push_back(std::move(f));
+  }
+  s.map = su.net.map;
+  s.map.name = "prixworld";
+  const int64_t t_base = 1600000000000000LL + (int64_t)(seed % 100000000ULL) * 1000;
+  for (int i = 0; i < 14; ++i) {
+    const int k = k0 + i * 5;
+    const StepRecord sr = record_at(run, k);
+    scene::EgoState e;
+    e.rear_axle = sr.ego_rear;
+    // NAVSIM stores ego velocity / acceleration as float32.
+    e.vx = (double)(float)sr.ego_v, e.vy = 0.0;
+    e.ax = (double)(float)sr.ego_a, e.ay = (double)(float)(sr.ego_v * sr.ego_v * sr.ego_kappa);
+    e.time_us = t_base + (int64_t)k * 100000;
+    s.ego.push_back(e);
+    std::vector<scene::TrafficLight> tl;
+    for (auto& [id, ph] : su.net.phase) tl.push_back({id, su.lights.red(ph, (k - 15) / 10.0)});  // exact multiples of 0.5 s
+    s.traffic_lights.push_back(std::move(tl));
+  }
+  // Route: roadblocks of the route lanes, and the lanes' baseline paths.
+  for (auto& id : su.route_ids) {
+    std::string rb;
+    if (auto* l = s.map.find_lane(id)) rb = l->roadblock_id;
+    else if (auto* c = s.map.find_connector(id)) rb = c->roadblock_connector_id;
+    if (!rb.empty() && (s.route_roadblock_ids.empty() || s.route_roadblock_ids.back() != rb)) s.route_roadblock_ids.push_back(rb);
+    for (auto& p : su.net.center.at(id))
+      if (s.route_centerline.empty() || geom::dist(s.route_centerline.back(), p) > 0.05) s.route_centerline.push_back(p);
+  }
+  s.command = driving_command(s.route_centerline, s.current().rear_axle);
+  s.cameras = make_camera_rig(cfg.camera_width, cfg.camera_height);
+  return s;
+}
+
+// Cameras (optionally without the hazard), thinned polylines, the episode's random placement in
+// the global frame (one per seed, shared by all frames of the episode), millimetre snapping.
+void finish_scene(scene::Scene& s, const WorldConfig& cfg, const Setup& su, const GenerateOptions& opt, uint64_t seed,
+                  uint64_t render_seed) {
+  if (opt.render && cfg.render) {
+    if (opt.hide_hazards) {
+      scene::Scene seen = s;  // what the cameras see: the scene without its hazard
+      std::set<std::string> hidden;
+      for (auto& a : su.actors)
+        if (a.hazard) hidden.insert(a.token);
+      for (auto& f : seen.agent_frames)
+        f.agents.erase(std::remove_if(f.agents.begin(), f.agents.end(), [&](const scene::Agent& a) { return hidden.count(a.token) > 0; }),
+                       f.agents.end());
+      if (s.scenario == "red_light")
+        for (auto& frame : seen.traffic_lights)
+          for (auto& l : frame) l.red = false;
+      render_cameras(seen, su.net, s.weather, render_seed);
+      s.cameras = std::move(seen.cameras);
+    } else {
+      render_cameras(s, su.net, s.weather, render_seed);
+    }
+  }
+  // Thin the stored polylines (2 m) to keep files small; polygons keep their vertices.
+  for (auto& l : s.map.lane_connectors) l.centerline = thin(l.centerline, 1.0);
+  for (auto& k : s.map.markings) k.line = thin(k.line, 2.0);
+  s.route_centerline = thin(s.route_centerline, 1.0);
+  Rng g(mix_seed(seed, 77));
+  transform_scene(s, {g.u(-3000, 3000), g.u(-3000, 3000), g.u(-M_PI, M_PI)});
+  quantize_scene(s);
+  s.command = driving_command(s.route_centerline, s.current().rear_axle);
+}
+
+std::string hex_token(uint64_t v, const char* suffix = "") {
+  char hex[17];
+  std::snprintf(hex, sizeof hex, "%016llx", (unsigned long long)v);
+  return std::string(hex) + suffix;
+}
+
+constexpr int kCurrentStep = 15;        // t = 0
+constexpr int kFollowupStep = 55;       // t = 4.0: the first stage's 4 s horizon
+constexpr int kPerturbStep = 35;        // t = 2.0: first history frame of the follow-ups' previous frames
+
+}  // namespace
+
+Episode generate_episode(const WorldConfig& cfg, uint64_t seed, const GenerateOptions& opt) {
   Rng top(seed);
   std::string kind = opt.scenario, weather = opt.weather;
   if (kind.empty()) {
@@ -784,6 +945,7 @@ scene::Scene generate_scene(const WorldConfig& cfg, uint64_t seed, const Generat
     throw Error("unknown weather '" + weather + "'");
   }
   const uint64_t base = top.next();
+  const bool two_stage = cfg.two_stage.enabled;
   std::string last_why;
   for (int attempt = 0; attempt < cfg.max_attempts; ++attempt) {
     Rng r(mix_seed(base, (uint64_t)attempt));
@@ -791,7 +953,15 @@ scene::Scene generate_scene(const WorldConfig& cfg, uint64_t seed, const Generat
     const bool junction = kind == "turn_left" || kind == "turn_right" || kind == "intersection_straight" || kind == "red_light";
     if (junction) scn_junction(su, r, kind);
     else scn_road(su, r, kind);
-    std::vector<StepRecord> rec = simulate(su.actors, su.net, su.lights);
+    // The simulation is causal: running on to the follow-ups' horizon leaves steps 0..kSteps (the
+    // scene) as they are without two_stage. The actors' state at kPerturbStep seeds the follow-ups.
+    std::vector<Actor> at_perturb;
+    std::vector<StepRecord> rec = simulate(su.actors, su.net, su.lights, 0, two_stage ? kPerturbStep : kSteps);
+    if (two_stage) {
+      at_perturb = su.actors;
+      std::vector<StepRecord> more = simulate(su.actors, su.net, su.lights, kPerturbStep, kFollowupSteps);
+      rec.insert(rec.end(), more.begin() + 1, more.end());
+    }
     // Drivable area = roadblocks + roadblock connectors + intersections + car parks.
     std::vector<geom::Ring> polys;
     for (auto& rb : su.net.map.roadblocks) polys.push_back(rb.polygon);
@@ -799,102 +969,48 @@ scene::Scene generate_scene(const WorldConfig& cfg, uint64_t seed, const Generat
     for (auto& a : su.net.map.intersections) polys.push_back(a.polygon);
     for (auto& a : su.net.map.carparks) polys.push_back(a.polygon);
     geom::Prepared drivable(geom::union_all(polys));
-    ExpertCheck chk = check_run(su, rec, drivable);
+    const std::vector<StepRecord> scene_rec(rec.begin(), rec.begin() + kSteps + 1);
+    ExpertCheck chk = check_run(su, scene_rec, drivable);
     if (!chk.ok) {
       last_why = chk.why;
       if (std::getenv("PRIX_WORLD_DEBUG")) std::fprintf(stderr, "world: %s seed %llu attempt %d rejected: %s\n", kind.c_str(), (unsigned long long)seed, attempt, chk.why.c_str());
       continue;
     }
-    // ---- assemble the scene (local frame) ----
-    scene::Scene s;
-    char hex[17];
-    std::snprintf(hex, sizeof hex, "%016llx", (unsigned long long)seed);
-    s.token = hex;
-    s.log_name = "prixworld_" + kind;
-    s.scenario = kind;
-    s.weather = weather;
-    s.current_index = 3;
-    s.frame_interval_s = 0.5;
-    s.agent_rate_hz = cfg.agents_hz;
-    const int agent_step = cfg.agents_hz == 10 ? 1 : 5;
-    for (int k = 0; k <= kSteps; k += agent_step) {
-      const StepRecord& sr = rec[k];
-      scene::AgentFrame f;
-      f.t_s = (k - 15) / 10.0;
-      for (size_t j = 1; j < su.actors.size(); ++j) {
-        const Actor& a = su.actors[j];
-        const Pose2& c = sr.center[j];
-        if (std::hypot(c.x - sr.ego_rear.x, c.y - sr.ego_rear.y) > 100) continue;
-        scene::Agent ag;
-        ag.token = a.token;
-        ag.type = a.type;
-        ag.box = {c, a.length, a.width};
-        ag.height = a.height;
-        ag.vx = scene::is_static_type(a.type) ? 0.0 : sr.vx[j];
-        ag.vy = scene::is_static_type(a.type) ? 0.0 : sr.vy[j];
-        f.agents.push_back(ag);
-      }
-      s.agent_frames.push_back(std::move(f));
+    Episode ep;
+    const Run run{&su, &rec, 0};
+    ep.scene = assemble_scene(cfg, run, kCurrentStep, seed, hex_token(seed), kind, weather);
+    const uint64_t render_seed = r.next();
+    finish_scene(ep.scene, cfg, su, opt, seed, render_seed);
+    if (!two_stage) return ep;
+    ep.previous = assemble_scene(cfg, run, kCurrentStep - 5, seed, hex_token(mix_seed(seed, 1)), kind, weather);
+    finish_scene(*ep.previous, cfg, su, opt, seed, mix_seed(render_seed, 1));
+    // Follow-ups: the ego moved along its path by each offset at t = 2.0 s (traffic as it was then),
+    // simulated on to 9.0 s; a run the expert check refuses (a collision, off-road) is left out.
+    for (size_t f = 0; f < cfg.two_stage.followup_offsets_m.size(); ++f) {
+      const double d = cfg.two_stage.followup_offsets_m[f];
+      std::vector<Actor> actors = at_perturb;
+      actors[0].s = std::clamp(actors[0].s + d, 0.0, actors[0].path.length);
+      std::vector<StepRecord> frec = simulate(actors, su.net, su.lights, kPerturbStep, kFollowupSteps);
+      if (!check_run(su, frec, drivable).ok) continue;
+      const Run fr{&su, &frec, kPerturbStep};
+      const uint64_t fs = mix_seed(seed, 100 + f);
+      scene::Scene now = assemble_scene(cfg, fr, kFollowupStep, seed, hex_token(fs, "n"), kind, weather);
+      scene::Scene prev = assemble_scene(cfg, fr, kFollowupStep - 5, seed, hex_token(mix_seed(fs, 1), "p"), kind, weather);
+      finish_scene(now, cfg, su, opt, seed, mix_seed(render_seed, 100 + 2 * f));
+      finish_scene(prev, cfg, su, opt, seed, mix_seed(render_seed, 101 + 2 * f));
+      ep.followups.emplace_back(std::move(now), std::move(prev));
     }
-    s.map = su.net.map;
-    s.map.name = "prixworld";
-    const int64_t t_base = 1600000000000000LL + (int64_t)(seed % 100000000ULL) * 1000;
-    for (int i = 0; i < 14; ++i) {
-      const StepRecord& sr = rec[i * 5];
-      scene::EgoState e;
-      e.rear_axle = sr.ego_rear;
-      // NAVSIM stores ego velocity / acceleration as float32.
-      e.vx = (double)(float)sr.ego_v, e.vy = 0.0;
-      e.ax = (double)(float)sr.ego_a, e.ay = (double)(float)(sr.ego_v * sr.ego_v * sr.ego_kappa);
-      e.time_us = t_base + (int64_t)i * 500000;
-      s.ego.push_back(e);
-      std::vector<scene::TrafficLight> tl;
-      for (auto& [id, ph] : su.net.phase) tl.push_back({id, su.lights.red(ph, (i - 3) * 0.5)});
-      s.traffic_lights.push_back(std::move(tl));
-    }
-    // Route: roadblocks of the route lanes, and the lanes' baseline paths.
-    for (auto& id : su.route_ids) {
-      std::string rb;
-      if (auto* l = s.map.find_lane(id)) rb = l->roadblock_id;
-      else if (auto* c = s.map.find_connector(id)) rb = c->roadblock_connector_id;
-      if (!rb.empty() && (s.route_roadblock_ids.empty() || s.route_roadblock_ids.back() != rb)) s.route_roadblock_ids.push_back(rb);
-      for (auto& p : su.net.center.at(id))
-        if (s.route_centerline.empty() || geom::dist(s.route_centerline.back(), p) > 0.05) s.route_centerline.push_back(p);
-    }
-    s.command = driving_command(s.route_centerline, s.current().rear_axle);
-    s.cameras = make_camera_rig(cfg.camera_width, cfg.camera_height);
-    if (opt.render && cfg.render) {
-      const uint64_t render_seed = r.next();
-      if (opt.hide_hazards) {
-        scene::Scene seen = s;  // what the cameras see: the scene without its hazard
-        std::set<std::string> hidden;
-        for (auto& a : su.actors)
-          if (a.hazard) hidden.insert(a.token);
-        for (auto& f : seen.agent_frames)
-          f.agents.erase(std::remove_if(f.agents.begin(), f.agents.end(), [&](const scene::Agent& a) { return hidden.count(a.token) > 0; }),
-                         f.agents.end());
-        if (kind == "red_light")
-          for (auto& frame : seen.traffic_lights)
-            for (auto& l : frame) l.red = false;
-        render_cameras(seen, su.net, weather, render_seed);
-        s.cameras = std::move(seen.cameras);
-      } else {
-        render_cameras(s, su.net, weather, render_seed);
-      }
-    }
-    // Thin the stored polylines (2 m) to keep files small; polygons keep their vertices.
-    for (auto& l : s.map.lane_connectors) l.centerline = thin(l.centerline, 1.0);
-    for (auto& k : s.map.markings) k.line = thin(k.line, 2.0);
-    s.route_centerline = thin(s.route_centerline, 1.0);
-    // Random placement in the global frame.
-    Rng g(mix_seed(seed, 77));
-    transform_scene(s, {g.u(-3000, 3000), g.u(-3000, 3000), g.u(-M_PI, M_PI)});
-    quantize_scene(s);
-    s.command = driving_command(s.route_centerline, s.current().rear_axle);
-    return s;
+    return ep;
   }
   throw Error("world: no valid " + kind + " scene for seed " + std::to_string(seed) + " after " +
               std::to_string(cfg.max_attempts) + " attempts (last: " + last_why + ")");
+}
+
+scene::Scene generate_scene(const WorldConfig& cfg, uint64_t seed, const GenerateOptions& opt) {
+  if (!cfg.two_stage.enabled) return generate_episode(cfg, seed, opt).scene;
+  WorldConfig one = cfg;
+  one.two_stage.enabled = false;
+  return generate_episode(one, seed, opt).scene;
 }
 
 }  // namespace prix::world

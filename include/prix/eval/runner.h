@@ -36,6 +36,8 @@ struct SceneResult {
   std::string error;
   MetricRow row, pdm_row;
   States simulated;
+  geom::Vec2 start_position;    // current rear axle, global (two-stage weights)
+  geom::Vec2 planned_endpoint;  // the agent's last planned pose (4 s), global
   double seconds = 0;
   double build_seconds = 0;   // metric cache + PDM-Closed (+ human row) for the scene
   double score_seconds = 0;   // scoring the agent trajectory (simulation + metrics)
@@ -83,6 +85,19 @@ struct TwoStageInputs {
 // Mean over entries (NaN entries skipped) of (g1 + g2) / 2 with Gaussian-weighted follow-ups
 // (sigma^2 = 0.1 m^2, uniform if the weights sum to ~0).
 double two_stage_epdms(const std::vector<TwoStageEntry>& entries, const TwoStageInputs& in);
+
+// The whole second-stage step over scored scenes (spec 2.7, run_pdm_score.py v2.2): EC of every
+// (orig, prev) and (now, prev) pair written to both rows, whose scores are then recomputed over all
+// five weights (/16); then two_stage_epdms from the rows' scores, planned endpoints and start
+// positions. A scene that is invalid, or whose pair partner is, is left out of the score table
+// (NAVSIM aborts on a missing EC; we skip, and count it). Stage means: of (orig + prev) / 2 and of
+// the two weighted follow-up means, over the entries where each is defined.
+struct TwoStageSummary {
+  double epdms = std::numeric_limits<double>::quiet_NaN();
+  double stage1 = std::numeric_limits<double>::quiet_NaN(), stage2 = std::numeric_limits<double>::quiet_NaN();
+  int entries = 0, used = 0, left_out_scenes = 0;
+};
+TwoStageSummary aggregate_two_stage(std::vector<SceneResult>& results, const std::vector<TwoStageEntry>& entries);
 
 // Means over the valid scenes: the score and every sub-metric of `version` (NaN values, e.g.
 // EC without a follow-up plan, are skipped per metric). The one aggregation behind the report,

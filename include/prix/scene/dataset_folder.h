@@ -5,6 +5,10 @@
 //   DIR/splits/<split>.txt            one scene token per line
 //   DIR/scenes/<token>/scene.json     the Scene (scene_json format), written last
 //   DIR/scenes/<token>/cam_{l0,f0,r0}.jpg
+//   DIR/scenes/<token>/two_stage.json  worlds generated with two_stage: {"previous": token,
+//                                      "followups": [[now, prev], ...]} (the synthetic scenes)
+// A world with two_stage also offers the split <split>_two_stage: each scene of <split>, then its
+// previous frame and follow-ups, in that order (what NAVSIM's two-stage run scores).
 #pragma once
 #include <string>
 #include <vector>
@@ -25,9 +29,10 @@ class FolderSource : public SceneSource {
   explicit FolderSource(std::string dir);  // throws FileError if DIR is not such a folder
   std::string name() const override { return "world:" + dir_; }
   std::vector<std::string> splits() const override;
-  std::vector<std::string> tokens(const std::string& split) const override { return list_split(dir_, split); }
+  std::vector<std::string> tokens(const std::string& split) const override;
   Scene load(const std::string& token, bool with_images) const override { return load_scene(dir_, token, with_images); }
   bool has(const std::string& token) const override;
+  std::vector<TwoStageGroup> two_stage_groups(const std::string& split) const override;
   const std::string& dir() const { return dir_; }
 
  private:

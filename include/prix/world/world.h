@@ -3,6 +3,7 @@
 // 2 Hz, agents, traffic lights, route, command, rendered cameras). Torch-free.
 #pragma once
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -31,6 +32,15 @@ struct WorldConfig {
     double expert_at_least = 0.8;
     int max_candidates_per_scene = 50;  // give up (error) after scenes x this many candidates
   } curation;
+  // NAVSIM v2.2's two-stage pseudo-simulation (spec navsim-scoring.md 2.7) on world scenes, for
+  // `prix eval --two-stage`: each scene also gets its frame 0.5 s earlier (same log, so EC pairs
+  // them) and, per offset, a synthetic follow-up pair (now at t = 4.0 s, previous at 3.5 s) from a
+  // run in which the ego was moved along its path by that offset at t = 2.0 s. Our construction:
+  // NAVSIM renders its follow-ups from perturbed human end states (docs/eval.md).
+  struct TwoStage {
+    bool enabled = false;
+    std::vector<double> followup_offsets_m{-2.0, 0.0, 2.0};
+  } two_stage;
   WorldConfig();
 };
 
@@ -52,8 +62,19 @@ struct GenerateOptions {
   bool hide_hazards = false;
 };
 
-// One scene from a seed: same seed + config -> same scene (bit for bit).
+// One scene from a seed: same seed + config -> same scene (bit for bit), two_stage or not.
 scene::Scene generate_scene(const WorldConfig& cfg, uint64_t seed, const GenerateOptions& opt = {});
+
+// A scene with what NAVSIM's second stage scores beside it (cfg.two_stage; empty without it). All
+// frames of an episode share one log and one placement in the global frame.
+struct Episode {
+  scene::Scene scene;                     // = generate_scene(cfg, seed, opt), token: 16 hex digits
+  std::optional<scene::Scene> previous;   // the same log 0.5 s earlier (16 hex digits)
+  // Synthetic follow-ups, (now at t = 4.0 s, its previous frame at 3.5 s); 17-character tokens
+  // (NAVSIM tells synthetic scenes by the token's length). Runs the expert check refuses are left out.
+  std::vector<std::pair<scene::Scene, scene::Scene>> followups;
+};
+Episode generate_episode(const WorldConfig& cfg, uint64_t seed, const GenerateOptions& opt = {});
 
 // NAVSIM driving command from a route centreline and the current rear-axle pose (spec §3.2):
 // lateral offset of the centreline point 20 m further along, in the frame of the projected
