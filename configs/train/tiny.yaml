@@ -14,12 +14,14 @@
 #    and prix-tiny planned the same path for "left" and "right" (docs/training.md). With the
 #    multiplier it follows the command. (prix-tiny.yaml's status_scale does the same for the
 #    lateral acceleration, which the multiplier alone did not reach.)
-#  * 24 epochs: what the 15-minute demo budget affords at ~28 samples/s (held-out PDMS 78.1 at
-#    18 epochs, 78.8 at 24).
-epochs: 24
+#  * 10 epochs: the demo must finish in 15 minutes on a machine 1.7x slower than the 2-core dev
+#    box, i.e. in ~8.8 min here; prix-tiny trains at 20-25 samples/s (the box varies), 32-40 s per
+#    epoch of the curated world's 794 training scenes. On the curated benchmark (seed 0) 10 epochs
+#    scored 75.6 PDMS, 12 epochs 76.4, 24 epochs 73.2 (docs/training.md, "The demo in budget").
+epochs: 10
 batch_size: 8
 seed: 0
-val_every_epochs: 8
+val_every_epochs: 5
 checkpoint_every_epochs: 1
 log_every_steps: 5
 max_steps_per_epoch: 0
