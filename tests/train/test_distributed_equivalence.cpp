@@ -41,23 +41,26 @@ std::string read_text(const std::string& p) {
   return s.str();
 }
 
-void replace_line(std::string& s, const std::string& from, const std::string& to) {
-  const auto at = s.find(from);
-  ASSERT_NE(at, std::string::npos) << from;
-  s.replace(at, from.size(), to);
+// Replaces the whole line that starts with `key` (e.g. "  lr:"), whatever its value in the recipe.
+void replace_line(std::string& s, const std::string& key, const std::string& to) {
+  size_t at = s.compare(0, key.size(), key) == 0 ? 0 : s.find("\n" + key);
+  ASSERT_NE(at, std::string::npos) << key;
+  if (s[at] == '\n') ++at;
+  const size_t end = s.find('\n', at);
+  s.replace(at, (end == std::string::npos ? s.size() : end) - at, to);
 }
 
 // tiny.yaml with the given per-process batch, 2 steps per epoch, a loss row every step, no
 // validation, the smooth update above; sync_batchnorm as given.
 std::string recipe(const std::string& dir, int batch, bool sync_bn) {
   std::string y = read_text(std::string(PRIX_SOURCE_DIR) + "/configs/train/tiny.yaml");
-  replace_line(y, "batch_size: 8", "batch_size: " + std::to_string(batch));
-  replace_line(y, "val_every_epochs: 8", "val_every_epochs: 0");
-  replace_line(y, "max_steps_per_epoch: 0", "max_steps_per_epoch: 2");
-  replace_line(y, "  lr: 1.0e-3", "  lr: 0.01");
-  replace_line(y, "  eps: 1.0e-8", "  eps: 1.0");
-  replace_line(y, "log_every_steps: 5", "log_every_steps: 1");
-  replace_line(y, "sync_batchnorm: false", std::string("sync_batchnorm: ") + (sync_bn ? "true" : "false"));
+  replace_line(y, "batch_size:", "batch_size: " + std::to_string(batch));
+  replace_line(y, "val_every_epochs:", "val_every_epochs: 0");
+  replace_line(y, "max_steps_per_epoch:", "max_steps_per_epoch: 2");
+  replace_line(y, "  lr:", "  lr: 0.01");
+  replace_line(y, "  eps:", "  eps: 1.0");
+  replace_line(y, "log_every_steps:", "log_every_steps: 1");
+  replace_line(y, "sync_batchnorm:", std::string("sync_batchnorm: ") + (sync_bn ? "true" : "false"));
   const std::string p = dir + "/recipe_b" + std::to_string(batch) + (sync_bn ? "_sync" : "") + ".yaml";
   fs::create_directories(dir);
   std::ofstream(p) << y;
