@@ -375,7 +375,7 @@ prix::app::Verb v("eval", "score agents with PDMS / EPDMS / nuScenes", [](CLI::A
     // Two-stage: the split's groups (checked before any work), scored as the split <split>_two_stage.
     std::vector<TwoStageEntry> groups;
     if (o->two_stage) {
-      for (auto& g : source->two_stage_groups(o->split)) groups.push_back({g.orig, g.prev, g.followups});
+      groups = source->two_stage_groups(o->split);
       if (groups.empty()) throw Error("--two-stage: split '" + o->split + "' of " + source->name() + " has no scenes");
       o->split += "_two_stage";
     }

@@ -305,13 +305,14 @@ TwoStageSummary aggregate_two_stage(std::vector<SceneResult>& results, const std
   out.entries = static_cast<int>(entries.size());
   out.left_out_scenes = static_cast<int>(left_out.size());
   out.epdms = two_stage_epdms(entries, in);
+  // The follow-up means alone: the same aggregation with every stage-1 (orig, prev) score set to 1.
+  TwoStageInputs unit = in;
+  for (auto& e : entries)
+    for (auto* t : {&e.orig, &e.prev})
+      if (auto it = unit.score.find(*t); it != unit.score.end()) it->second = 1.0;
   double s1 = 0, s2 = 0;
   int n1 = 0, n2 = 0;
   for (auto& e : entries) {
-    // The entry's follow-up means alone: the same aggregation with the stage-1 scores set to 1.
-    TwoStageInputs unit = in;
-    for (auto* t : {&e.orig, &e.prev})
-      if (unit.score.count(*t)) unit.score[*t] = 1.0;
     const double g = two_stage_epdms({e}, unit), full = two_stage_epdms({e}, in);
     if (!std::isnan(full)) ++out.used;
     if (in.score.count(e.orig) && in.score.count(e.prev)) s1 += (in.score[e.orig] + in.score[e.prev]) / 2, ++n1;

@@ -66,6 +66,16 @@ bool ends_with(const std::string& s, const std::string& tail) {
   return s.size() > tail.size() && s.compare(s.size() - tail.size(), tail.size(), tail) == 0;
 }
 
+// The manifest of a world written with two_stage has a "two_stage" entry (world/dataset.cpp).
+bool is_two_stage_world(const std::string& dir) {
+  const std::string path = dir + "/manifest.json";
+  try {
+    return nlohmann::json::parse(read_file(path)).contains("two_stage");
+  } catch (const nlohmann::json::exception& e) {
+    throw FileError(path, std::string("not valid JSON: ") + e.what());
+  }
+}
+
 TwoStageGroup read_group(const std::string& dir, const std::string& token) {
   const std::string path = scene_dir(dir, token) + "/two_stage.json";
   if (!file_exists(path))
@@ -108,7 +118,7 @@ std::vector<std::string> FolderSource::tokens(const std::string& split) const {
 }
 
 std::vector<TwoStageGroup> FolderSource::two_stage_groups(const std::string& split) const {
-  if (read_file(dir_ + "/manifest.json").find("\"two_stage\"") == std::string::npos)
+  if (!is_two_stage_world(dir_))
     throw FileError(dir_, "not a two-stage world: it has no follow-up scenes (generate it with `prix world generate --two-stage` "
                           "or two_stage.enabled: true in the world config)");
   std::vector<TwoStageGroup> out;
@@ -122,7 +132,7 @@ std::vector<std::string> FolderSource::splits() const {
   for (auto& e : fs::directory_iterator(dir_ + "/splits", ec))
     if (e.path().extension() == ".txt") out.push_back(e.path().stem().string());
   // A two-stage world offers <split>_two_stage beside each split (scene/dataset_folder.h).
-  if (read_file(dir_ + "/manifest.json").find("\"two_stage\"") != std::string::npos) {
+  if (is_two_stage_world(dir_)) {
     const size_t n = out.size();
     for (size_t i = 0; i < n; ++i) out.push_back(out[i] + kTwoStageSuffix);
   }

@@ -788,6 +788,16 @@ geom::Polyline thin(const geom::Polyline& l, double step) { return geom::resampl
 
 namespace {
 
+std::string hex_token(uint64_t v, const char* suffix = "") {
+  char hex[17];
+  std::snprintf(hex, sizeof hex, "%016llx", (unsigned long long)v);
+  return std::string(hex) + suffix;
+}
+
+constexpr int kCurrentStep = 15;        // t = 0
+constexpr int kFollowupStep = 55;       // t = 4.0: the first stage's 4 s horizon
+constexpr int kPerturbStep = 35;        // t = 2.0: first history frame of the follow-ups' previous frames
+
 // One simulated episode: the scenario set-up and the recorded steps rec[k] = step first + k.
 struct Run {
   const Setup* su = nullptr;
@@ -820,19 +830,17 @@ scene::Scene assemble_scene(const WorldConfig& cfg, const Run& run, int current,
                             const std::string& kind, const std::string& weather) {
   const Setup& su = *run.su;
   scene::Scene s;
-  char hex[17];
-  std::snprintf(hex, sizeof hex, "%016llx", (unsigned long long)seed);
   s.token = token;
   // One log per episode: its frames (the scene, its previous frame) pair for EC, and scenes of
   // other episodes never do, whatever their start times.
-  s.log_name = "prixworld_" + kind + "_" + hex;
+  s.log_name = "prixworld_" + kind + "_" + hex_token(seed);
   s.scenario = kind;
   s.weather = weather;
   s.current_index = 3;
   s.frame_interval_s = 0.5;
   s.agent_rate_hz = cfg.agents_hz;
   const int agent_step = cfg.agents_hz == 10 ? 1 : 5;
-  const int k0 = current - 15, k1 = current + 50;
+  const int k0 = current - 15, k1 = current + 50;  // 4 history (1.5 s) + 10 future frames (5 s)
   for (int k = k0; k <= k1; k += agent_step) {
     const StepRecord sr = record_at(run, k);
     scene::AgentFrame f;
@@ -866,7 +874,7 @@ scene::Scene assemble_scene(const WorldConfig& cfg, const Run& run, int current,
     e.time_us = t_base + (int64_t)k * 100000;
     s.ego.push_back(e);
     std::vector<scene::TrafficLight> tl;
-    for (auto& [id, ph] : su.net.phase) tl.push_back({id, su.lights.red(ph, (k - 15) / 10.0)});  // exact multiples of 0.5 s
+    for (auto& [id, ph] : su.net.phase) tl.push_back({id, su.lights.red(ph, (k - kCurrentStep) / 10.0)});  // exact multiples of 0.5 s
     s.traffic_lights.push_back(std::move(tl));
   }
   // Route: roadblocks of the route lanes, and the lanes' baseline paths.
@@ -914,16 +922,6 @@ void finish_scene(scene::Scene& s, const WorldConfig& cfg, const Setup& su, cons
   quantize_scene(s);
   s.command = driving_command(s.route_centerline, s.current().rear_axle);
 }
-
-std::string hex_token(uint64_t v, const char* suffix = "") {
-  char hex[17];
-  std::snprintf(hex, sizeof hex, "%016llx", (unsigned long long)v);
-  return std::string(hex) + suffix;
-}
-
-constexpr int kCurrentStep = 15;        // t = 0
-constexpr int kFollowupStep = 55;       // t = 4.0: the first stage's 4 s horizon
-constexpr int kPerturbStep = 35;        // t = 2.0: first history frame of the follow-ups' previous frames
 
 }  // namespace
 

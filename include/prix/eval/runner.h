@@ -11,6 +11,7 @@
 #include "prix/eval/cases.h"
 #include "prix/eval/navsim_eval.h"
 #include "prix/eval/nuscenes.h"
+#include "prix/scene/source.h"
 
 namespace prix::eval {
 
@@ -73,10 +74,9 @@ std::vector<SceneResult> score_scenes(size_t count, const std::function<scene::S
 void apply_one_stage_ec(std::vector<SceneResult>& results);
 
 // EPDMS two-stage aggregation (spec §2.7) over scored scenes.
-struct TwoStageEntry {
-  std::string orig, prev;                                       // stage-1 tokens (t, t - 0.5 s)
-  std::vector<std::pair<std::string, std::string>> followups;   // (now token, prev token) synthetic
-};
+// One mapping entry: stage-1 tokens (t, t - 0.5 s) and the synthetic (now, prev) pairs; the same
+// value a SceneSource gives (scene/source.h).
+using TwoStageEntry = scene::TwoStageGroup;
 struct TwoStageInputs {
   std::map<std::string, double> score;                // final per-scene score
   std::map<std::string, geom::Vec2> planned_endpoint;  // stage-1 scenes: agent's 4 s pose, global
