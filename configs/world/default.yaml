@@ -2,14 +2,15 @@
 # Scenario kinds and their relative weights (0 disables a kind).
 scenarios:
   lane_follow: 0.14
-  car_following: 0.14
+  car_following: 0.10
   stopped_lead: 0.12
   turn_left: 0.10
   turn_right: 0.10
-  intersection_straight: 0.07
-  red_light: 0.13
-  obstacle: 0.11
+  intersection_straight: 0.05
+  red_light: 0.12
+  obstacle: 0.10
   pedestrian_crossing: 0.09
+  stop_and_go: 0.08
 weather:
   clear: 0.40
   rain: 0.15

@@ -52,6 +52,35 @@ Sample SceneDataset::build(size_t i) const {
 }
 
 Sample SceneDataset::get(size_t i) const {
+  if (!with_camera_) {
+    std::shared_ptr<const Sample> m;
+    {
+      std::lock_guard<std::mutex> l(memo_mu_);
+      if (memo_.empty()) memo_.resize(tokens_.size());
+      m = memo_.at(i);
+    }
+    if (!m) {
+      Sample s = get_uncached(i);
+      if (s.bev_semantic_map.defined()) s.bev_semantic_map = s.bev_semantic_map.to(torch::kUInt8);
+      m = std::make_shared<const Sample>(std::move(s));
+      std::lock_guard<std::mutex> l(memo_mu_);
+      memo_[i] = m;
+    }
+    // Copies: a caller may modify its batch in place.
+    auto copy = [](const torch::Tensor& t) { return t.defined() ? t.clone() : t; };
+    Sample out;
+    out.token = m->token;
+    out.status = copy(m->status);
+    out.trajectory = copy(m->trajectory);
+    out.agent_states = copy(m->agent_states);
+    out.agent_labels = copy(m->agent_labels);
+    if (m->bev_semantic_map.defined()) out.bev_semantic_map = m->bev_semantic_map.to(torch::kInt64);
+    return out;
+  }
+  return get_uncached(i);
+}
+
+Sample SceneDataset::get_uncached(size_t i) const {
   if (cache_dir_.empty()) {
     ++builds_;
     return build(i);

@@ -36,13 +36,23 @@ torch::Tensor sigmoid_focal_loss(const torch::Tensor& logits, const torch::Tenso
   return (ce * weight).mean();
 }
 
-torch::Tensor nearest_anchor_mode(const torch::Tensor& gt, const torch::Tensor& anchors) {
-  TORCH_CHECK(gt.dim() == 3 && gt.size(2) >= 2, "nearest_anchor_mode: gt must be [B,T,>=2], got ", gt.sizes());
+torch::Tensor anchor_distances(const torch::Tensor& gt, const torch::Tensor& anchors) {
+  TORCH_CHECK(gt.dim() == 3 && gt.size(2) >= 2, "anchor_distances: gt must be [B,T,>=2], got ", gt.sizes());
   TORCH_CHECK(anchors.dim() == 3 && anchors.size(2) == 2 && anchors.size(1) == gt.size(1),
-              "nearest_anchor_mode: anchors must be [K,", gt.size(1), ",2], got ", anchors.sizes());
+              "anchor_distances: anchors must be [K,", gt.size(1), ",2], got ", anchors.sizes());
   const auto xy = gt.slice(2, 0, 2).unsqueeze(1);  // [B,1,T,2]
-  const auto d = (xy - anchors.to(gt.device(), gt.scalar_type()).unsqueeze(0)).norm(2, -1).mean(-1);  // [B,K]
-  return d.argmin(1);
+  return (xy - anchors.to(gt.device(), gt.scalar_type()).unsqueeze(0)).norm(2, -1).mean(-1);  // [B,K]
+}
+
+torch::Tensor nearest_anchor_mode(const torch::Tensor& gt, const torch::Tensor& anchors) {
+  return anchor_distances(gt, anchors).argmin(1);
+}
+
+torch::Tensor soft_mode_targets(const torch::Tensor& distances, double soft_m) {
+  TORCH_CHECK(soft_m > 0, "soft_mode_targets: soft_m must be > 0, got ", soft_m);
+  TORCH_CHECK(distances.dim() == 2, "soft_mode_targets: distances must be [B,K], got ", distances.sizes());
+  const auto dmin = std::get<0>(distances.min(1, /*keepdim=*/true));
+  return (-(distances - dmin) / soft_m).exp();
 }
 
 TrajectoryLoss trajectory_loss(const std::vector<torch::Tensor>& layer_modes,
@@ -55,14 +65,17 @@ TrajectoryLoss trajectory_loss(const std::vector<torch::Tensor>& layer_modes,
   const int64_t B = gt.size(0), T = gt.size(1);
   const int64_t K = layer_modes[0].size(1);
   TrajectoryLoss r;
+  torch::Tensor cls_target;
   if (anchors.defined()) {
     TORCH_CHECK(anchors.size(0) == K, "trajectory_loss: ", anchors.size(0), " anchors but ", K, " modes");
-    r.target_mode = nearest_anchor_mode(gt, anchors);
+    const auto d = anchor_distances(gt, anchors);
+    r.target_mode = d.argmin(1);
+    if (cfg.trajectory_cls_soft_m > 0) cls_target = soft_mode_targets(d, cfg.trajectory_cls_soft_m).detach();
   } else {
     TORCH_CHECK(K == 1, "trajectory_loss: anchors are needed to pick the target among ", K, " modes");
     r.target_mode = torch::zeros({B}, torch::dtype(torch::kLong).device(gt.device()));
   }
-  const auto onehot = F::one_hot(r.target_mode, K).to(gt.scalar_type());
+  if (!cls_target.defined()) cls_target = F::one_hot(r.target_mode, K).to(gt.scalar_type());
   const auto gather_idx = r.target_mode.view({B, 1, 1, 1}).expand({B, 1, T, 3});
   r.total = torch::zeros({}, gt.options());
   for (size_t l = 0; l < layer_modes.size(); ++l) {
@@ -77,7 +90,7 @@ TrajectoryLoss trajectory_loss(const std::vector<torch::Tensor>& layer_modes,
       const auto& s = layer_scores[l];
       TORCH_CHECK(s.dim() == 2 && s.size(0) == B && s.size(1) == K, "trajectory_loss: layer ", l,
                   " scores must be [", B, ",", K, "], got ", s.sizes());
-      const auto cls = sigmoid_focal_loss(s, onehot, cfg.focal_gamma, cfg.focal_alpha);
+      const auto cls = sigmoid_focal_loss(s, cls_target, cfg.focal_gamma, cfg.focal_alpha);
       r.cls.push_back(cls);
       layer = layer + cfg.trajectory_cls_weight * cls;
     } else {

@@ -83,6 +83,7 @@ TrainConfig TrainConfig::from_reader(ConfigReader& r) {
     l.get("trajectory_reg_weight", p.trajectory_reg_weight, 0.0, 1e6);
     l.get("focal_gamma", p.focal_gamma, 0.0, 10.0);
     l.get("focal_alpha", p.focal_alpha, 0.0, 1.0);
+    l.get("trajectory_cls_soft_m", p.trajectory_cls_soft_m, 0.0, 100.0);
     l.finish();
   }
   {
@@ -155,6 +156,7 @@ std::string TrainConfig::to_yaml() const {
   e << YAML::Key << "trajectory_reg_weight" << YAML::Value << loss.trajectory_reg_weight;
   e << YAML::Key << "focal_gamma" << YAML::Value << loss.focal_gamma;
   e << YAML::Key << "focal_alpha" << YAML::Value << loss.focal_alpha;
+  e << YAML::Key << "trajectory_cls_soft_m" << YAML::Value << loss.trajectory_cls_soft_m;
   e << YAML::EndMap;
   e << YAML::Key << "data" << YAML::Value << YAML::BeginMap;
   e << YAML::Key << "num_workers" << YAML::Value << data.num_workers;

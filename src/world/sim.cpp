@@ -154,7 +154,8 @@ std::vector<StepRecord> simulate(std::vector<Actor>& actors, const Net& net, con
       leader(a, i, actors, net, lights, t, gap, vl, &commit);
       for (auto& c : commit) a.committed.insert(c);
       if (!commit.empty()) leader(a, i, actors, net, lights, t, gap, vl, nullptr);
-      double v0 = std::min(a.v0, curve_limit(a));
+      const bool holding = a.v0_before_aware >= 0 && t < a.aware_t;
+      double v0 = std::min(holding ? a.v0_before_aware : a.v0, curve_limit(a));
       double ac = idm(a, v0, gap, vl);
       if (a.kind == Actor::Ego) {
         ac = std::clamp(ac, -4.0, 1.6);

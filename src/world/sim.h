@@ -36,6 +36,7 @@ struct Actor {
   // the reaction that only the cameras can justify (issue 3: a blind planner must not solve it).
   bool hazard = false;
   double aware_t = -1e9;   // ego only
+  double v0_before_aware = -1;  // ego only: when >= 0, its desired speed before aware_t (holds a creep)
   geom::Pose2 pose;        // static objects: centre
   std::set<std::string> committed;
   // derived each step

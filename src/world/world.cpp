@@ -29,7 +29,7 @@ using scene::DrivingCommand;
 const std::vector<std::string>& scenario_kinds() {
   static const std::vector<std::string> k{"lane_follow", "car_following", "stopped_lead",  "turn_left",
                                           "turn_right",  "intersection_straight", "red_light", "obstacle",
-                                          "pedestrian_crossing"};
+                                          "pedestrian_crossing", "stop_and_go"};
   return k;
 }
 const std::vector<std::string>& weather_kinds() {
@@ -38,9 +38,10 @@ const std::vector<std::string>& weather_kinds() {
 }
 
 WorldConfig::WorldConfig() {
-  scenario_weights = {{"lane_follow", 0.14}, {"car_following", 0.14}, {"stopped_lead", 0.12},
-                      {"turn_left", 0.10},   {"turn_right", 0.10},    {"intersection_straight", 0.07},
-                      {"red_light", 0.13},   {"obstacle", 0.11},      {"pedestrian_crossing", 0.09}};
+  scenario_weights = {{"lane_follow", 0.14}, {"car_following", 0.10}, {"stopped_lead", 0.12},
+                      {"turn_left", 0.10},   {"turn_right", 0.10},    {"intersection_straight", 0.05},
+                      {"red_light", 0.12},   {"obstacle", 0.10},      {"pedestrian_crossing", 0.09},
+                      {"stop_and_go", 0.08}};
   weather_weights = {{"clear", 0.40}, {"rain", 0.15}, {"snow", 0.15}, {"fog", 0.15}, {"night", 0.15}};
 }
 
@@ -463,6 +464,44 @@ void scn_road(Setup& su, Rng& r, const std::string& kind) {
       Polyline line = from_right ? Polyline{a, b} : Polyline{b, a};
       add_ped(su, r, line, r.u(1.0, 1.6), t_first + i * r.u(0.3, 1.2));
       su.actors.back().hazard = true;
+    }
+  } else if (kind == "stop_and_go") {
+    // Creeping in dense traffic (1.5-2.7 m/s). Either the traffic ahead has stopped (a queue a few
+    // metres ahead: stop behind it) or it has moved off (its last car 35-60 m ahead: pull away to
+    // the limit). The ego holds its creeping speed until aware_t in both, so the status at t = 0
+    // is drawn the same way for both and only the cameras tell them apart: a blind planner can
+    // only hedge between stopping and going, which costs it either a collision or the progress.
+    // The reaction starts after t = 0 here (not around it as in the other hazard kinds), so that
+    // the acceleration at t = 0 is ~0 for both; stopping is more often kept by the curation
+    // (constant velocity fails it at any creep speed, pulling away only below ~3 m/s), hence 40%.
+    v_e = r.u(1.5, 2.7);
+    const double t_react = r.u(0.0, 0.6);
+    const bool stopped = r.p(0.4);
+    su.actors.push_back(make_ego(epath, s_e, v_e, rs.limit));
+    su.actors[0].aware_t = t_react;
+    su.actors[0].v0_before_aware = v_e;
+    double s = s_e + kEgo.front_length_m;
+    if (stopped) {
+      s += r.u(3, 8) + reaction_room(v_e, v_e, t_react);
+      for (int n = r.i(1, 3); n > 0; --n) {
+        Actor& c = add_car(su, r, lane, s + 2.5, 0, 0);
+        c.s = s + c.length / 2;
+        c.hazard = true;
+        s = c.s + c.length / 2 + r.u(2, 4);
+      }
+    } else {
+      const double vl = rs.limit * r.u(0.7, 0.95);
+      add_car(su, r, lane, s + r.u(35, 60), vl, rs.limit);
+    }
+    if (rd.fwd.size() > 1 && r.p(0.5)) {  // the neighbour lane is jammed in both
+      const int k = ego_lane == 0 ? 1 : ego_lane - 1;
+      Path pl = make_path(su.net, {rd.fwd[k]});
+      double s2 = s_e + kEgo.front_length_m + r.u(-5, 15);
+      for (int n = r.i(1, 3); n > 0; --n) {
+        Actor& c = add_car(su, r, pl, s2, 0, 0);
+        c.s = s2 + c.length / 2;
+        s2 = c.s + c.length / 2 + r.u(2, 5);
+      }
     }
   } else {  // lane_follow
     su.actors.push_back(make_ego(epath, s_e, v_e, rs.limit));

@@ -83,6 +83,44 @@ TEST(Losses, TrajectoryTwoLayersHandValues) {
   EXPECT_TRUE(s0.grad().defined());
 }
 
+// trajectory_cls_soft_m: the soft target by hand, and inside the focal loss (written from its
+// definition for a target in [0, 1]); the regression is unchanged, and a tiny s is the one-hot.
+TEST(Losses, SoftModeTargetsHandValues) {
+  const auto d = torch::tensor({1.0, 2.0, 4.0, 0.5, 0.5, 3.0}, f64()).view({2, 3});
+  const auto t = soft_mode_targets(d, 2.0);
+  const double want[6] = {1.0, std::exp(-0.5), std::exp(-1.5), 1.0, 1.0, std::exp(-1.25)};
+  for (int i = 0; i < 6; ++i) EXPECT_NEAR(t.view({-1})[i].item<double>(), want[i], 1e-12) << i;
+  EXPECT_THROW(soft_mode_targets(d, 0.0), c10::Error);
+
+  const auto anchors = torch::tensor({0.0, 0.0, 1.0, 0.0,  //
+                                      0.0, 0.0, 4.0, 0.0,  //
+                                      0.0, 0.0, 1.0, 2.0},
+                                     f64()).view({3, 2, 2});
+  const auto gt = torch::tensor({0.5, 0.0, 0.0, 3.5, 0.1, 0.05}, f64()).view({1, 2, 3});
+  // Distances by hand (waypoint 0 is 0.5 m from every anchor's first point; waypoint 1 is (3.5, 0.1)).
+  const double dk[3] = {(0.5 + std::hypot(2.5, 0.1)) / 2, (0.5 + std::hypot(0.5, 0.1)) / 2, (0.5 + std::hypot(2.5, 1.9)) / 2};
+  const auto dist = anchor_distances(gt, anchors);
+  for (int k = 0; k < 3; ++k) EXPECT_NEAR(dist[0][k].item<double>(), dk[k], 1e-12);
+  const auto modes = torch::arange(3 * 2 * 3, f64()).view({1, 3, 2, 3}) * 0.1;
+  const auto scores = torch::tensor({-1.0, 0.5, 2.0}, f64()).view({1, 3});
+  LossConfig cfg;
+  cfg.trajectory_cls_soft_m = 1.0;
+  const auto r = trajectory_loss({modes}, {scores}, gt, anchors, cfg);
+  double fl = 0;
+  for (int k = 0; k < 3; ++k) {
+    const double tk = std::exp(-(dk[k] - dk[1]) / 1.0), x = scores[0][k].item<double>(), p = sig(x);
+    const double ce = -tk * std::log(p) - (1 - tk) * std::log(1 - p);
+    fl += (0.25 * tk + 0.75 * (1 - tk)) * std::pow((1 - p) * tk + p * (1 - tk), 2.0) * ce;
+  }
+  EXPECT_NEAR(item(r.cls[0]), fl / 3, 1e-12);
+  LossConfig hard;
+  const auto h = trajectory_loss({modes}, {scores}, gt, anchors, hard);
+  EXPECT_NEAR(item(r.reg[0]), item(h.reg[0]), 0.0);  // the nearest anchor's mode, either way
+  EXPECT_TRUE(torch::equal(r.target_mode, h.target_mode));
+  cfg.trajectory_cls_soft_m = 1e-9;
+  EXPECT_NEAR(item(trajectory_loss({modes}, {scores}, gt, anchors, cfg).cls[0]), item(h.cls[0]), 1e-12);
+}
+
 TEST(Losses, AgentHungarianHandValues) {
   // One sample, 2 predictions, 2 GT slots of which slot 1 is valid.
   auto ps = torch::tensor({1.1, 2.2, 0.0, 4.0, 2.0, -5.0, 0.0, 0.0, 1.0, 1.0}, f64()).view({1, 2, 5});

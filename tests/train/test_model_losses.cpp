@@ -79,9 +79,11 @@ TEST(ModelLosses, TinyModelTrainsAndCheckpoints) {
     // At initialisation the residual blocks' last BN scale is zero (timm's zero_init_last), so
     // conv1/bn1/conv2 inside blocks get exactly zero gradient on the first step; after one
     // update every trainable parameter must receive a gradient.
-    if (it == kSteps - 1)
-      for (auto& [n, p] : opt.params())
+    if (it == kSteps - 1) {
+      for (auto& [n, p] : opt.params()) {
         EXPECT_TRUE(p.grad().defined() && p.grad().abs().sum().item<double>() > 0) << "no gradient for " << n;
+      }
+    }
     if (it == 0) first = terms.total.item<double>();
     last = terms.total.item<double>();
     if (std::getenv("PRIX_TEST_VERBOSE")) {

@@ -105,6 +105,11 @@ TEST(Scenarios, KindsShowTheirBehaviour) {
               return vmin < 0.7 * s.current().vx;
             }),
             0.6);
+  // Stop-and-go: the creeping ego either stops behind the queue or pulls away.
+  EXPECT_GT(frac("stop_and_go", [](const scene::Scene& s) {
+              return s.ego.back().vx < 0.3 || s.ego.back().vx > s.current().vx + 2.0;
+            }),
+            0.9);
   // Curves: the lateral offset at 4 s is large in a good share of lane-follow scenes.
   EXPECT_GT(frac("lane_follow", [](const scene::Scene& s) { return std::abs(s.future_trajectory(8).back().y) > 1.0; }), 0.25);
 }
@@ -131,6 +136,30 @@ TEST(Scenarios, CurrentStatusDoesNotGiveAwayTheHazard) {
     ASSERT_GE(slows, 15) << kind;
     EXPECT_GT((double)not_braking_yet / slows, 0.7) << kind << ": " << not_braking_yet << "/" << slows;
   }
+}
+
+// Issue 15: in stop_and_go the status at t = 0 is drawn the same way whether the traffic ahead has
+// stopped or moved off: both variants occur, neither is accelerating or braking yet, and their
+// speeds come from one range. Only the cameras can tell the ego to stop or to pull away.
+TEST(Scenarios, StopAndGoStatusDoesNotTellStopFromGo) {
+  WorldConfig cfg;
+  GenerateOptions opt;
+  opt.render = false;
+  opt.scenario = "stop_and_go";
+  int stops = 0, goes = 0;
+  double v_stop = 0, v_go = 0;
+  for (int i = 0; i < 60; ++i) {
+    const scene::Scene s = generate_scene(cfg, 9100 + i, opt);
+    const scene::EgoState& e = s.current();
+    EXPECT_LT(std::abs(e.ax), 0.05) << "seed " << 9100 + i;
+    EXPECT_GE(e.vx, 1.4);
+    EXPECT_LE(e.vx, 2.8);
+    if (s.ego.back().vx < 0.3) ++stops, v_stop += e.vx;
+    else ++goes, v_go += e.vx;
+  }
+  ASSERT_GE(stops, 15);
+  ASSERT_GE(goes, 15);
+  EXPECT_NEAR(v_stop / stops, v_go / goes, 0.3);
 }
 
 TEST(World, DeterministicAndSeedSensitive) {
@@ -266,7 +295,7 @@ TEST(Render, HideHazardsChangesOnlyTheHazardPixels) {
     for (auto& c : s.cameras) c.image_rgb.clear();
     return scene::scene_to_json(s);
   };
-  for (const std::string kind : {"stopped_lead", "pedestrian_crossing", "red_light", "lane_follow"}) {
+  for (const std::string kind : {"stopped_lead", "pedestrian_crossing", "red_light", "stop_and_go", "lane_follow"}) {
     int total_changed = 0, scenes = 0;
     for (uint64_t seed = 1; seed <= 6; ++seed) {
       GenerateOptions a, b;

@@ -11,6 +11,7 @@
 
 #include <atomic>
 #include <future>
+#include <memory>
 #include <mutex>
 #include <string>
 #include <vector>
@@ -51,12 +52,18 @@ class SceneDataset {
 
  private:
   Sample build(size_t i) const;
+  Sample get_uncached(size_t i) const;  // the feature cache on disk, else build
   scene::SceneSourcePtr source_;
   std::string split_, cache_dir_;
   FeatureSpec spec_;
   bool with_camera_;
   std::vector<std::string> tokens_;
   mutable std::atomic<size_t> hits_{0}, builds_{0};
+  // Without cameras a sample is a few hundred bytes plus its BEV map (kept as uint8): held in
+  // memory after its first build, so that a status-only model (the ego-status MLP, 40 epochs)
+  // does not re-read and re-parse every scene or cache file every epoch.
+  mutable std::mutex memo_mu_;
+  mutable std::vector<std::shared_ptr<const Sample>> memo_;
 };
 
 // Overlaps batch building with training: prefetch(next) starts building in the background;

@@ -33,6 +33,11 @@ struct LossConfig {
   double trajectory_reg_weight = 8.0;
   double focal_gamma = 2.0;
   double focal_alpha = 0.25;
+  // Classification target (ours; 0 = official): the one-hot of the anchor nearest to the expert.
+  // With s > 0 metres, anchor k's target is exp(-(d_k - d_min) / s), d_k its mean waypoint
+  // distance to the expert: near misses are less wrong than far ones (Hydra-MDP's imitation
+  // target, here inside the focal loss). The regression still trains the nearest anchor's mode.
+  double trajectory_cls_soft_m = 0.0;
 };
 
 // Every term as a 0-dim tensor; the weighted ones carry gradients. Unavailable terms (an output
@@ -57,6 +62,10 @@ torch::Tensor sigmoid_focal_loss(const torch::Tensor& logits, const torch::Tenso
 
 // gt [B,T,>=2] (metres), anchors [K,T,2] -> [B] int64, the nearest anchor (mean waypoint L2).
 torch::Tensor nearest_anchor_mode(const torch::Tensor& gt, const torch::Tensor& anchors);
+// gt [B,T,>=2], anchors [K,T,2] -> [B,K] mean waypoint distance of each anchor to the expert.
+torch::Tensor anchor_distances(const torch::Tensor& gt, const torch::Tensor& anchors);
+// [B,K] distances -> [B,K] targets exp(-(d - min_k d) / soft_m); soft_m > 0.
+torch::Tensor soft_mode_targets(const torch::Tensor& distances, double soft_m);
 
 struct TrajectoryLoss {
   torch::Tensor total;                   // Σ_l (cls_w·focal_l + reg_w·L1_l)
