@@ -170,12 +170,15 @@ prix::app::Verb v("demo", prix::app::tensor_verb_help("demo"), [](CLI::App& sub)
       r.train_config = recipe_path;
       r.data = source->name();
       r.out_dir = out + "/runs/" + name;
-      r.threads = threads;
+      // The blind MLP's matrices are too small to share: with two intra-op threads its 40 epochs
+      // took 56 s (the pool's workers spin-wait between ops), with one 10 s.
+      r.threads = name == "ego-status-mlp" ? 1 : threads;
       fs::remove_all(r.out_dir);  // a demo run starts clean (use `prix train --resume` to continue)
       runs[name] = train::run_training(r);
       lap("train " + name);
     }
     // 4. plan the test split with both models, score every agent
+    set_threads(threads);
     const auto tokens = source->tokens("test");
     std::map<std::string, Trajs> planned;
     for (auto& name : {"prix-tiny", "ego-status-mlp"}) {
