@@ -347,6 +347,25 @@ double reaction_room(double v, double limit, double t_react) {
   return dt * 0.5 * (v + v_react) + v_react * v_react / (2 * 2.2);
 }
 
+// 1-3 stopped cars in a row on `lane`, the first one's rear `s` metres along it, 2-4 m apart.
+void add_stopped_queue(Setup& su, Rng& r, const Path& lane, double s, bool hazard) {
+  for (int n = r.i(1, 3); n > 0; --n) {
+    Actor& c = add_car(su, r, lane, s + 2.5, 0, 0);
+    c.s = s + c.length / 2;
+    c.hazard = hazard;
+    s = c.s + c.length / 2 + r.u(2, 4);
+  }
+}
+
+// 1-3 stopped cars in a row on `lane` from `s`, 2-5 m apart: a jammed neighbour lane (scenery).
+void add_jammed_lane(Setup& su, Rng& r, const Path& lane, double s) {
+  for (int n = r.i(1, 3); n > 0; --n) {
+    Actor& c = add_car(su, r, lane, s, 0, 0);
+    c.s = s + c.length / 2;
+    s = c.s + c.length / 2 + r.u(2, 5);
+  }
+}
+
 void scn_road(Setup& su, Rng& r, const std::string& kind) {
   const bool curvy = kind == "lane_follow" ? r.p(0.75) : (kind == "car_following" ? r.p(0.35) : r.p(0.15));
   const bool lc_obstacle = kind == "obstacle" && r.p(0.75);
@@ -380,22 +399,11 @@ void scn_road(Setup& su, Rng& r, const std::string& kind) {
     const double D = r.u(10, 30) + reaction_room(v_e, rs.limit, t_react);
     su.actors.push_back(make_ego(epath, s_e, v_e, rs.limit));
     su.actors[0].aware_t = t_react;
-    double s = s_e + kEgo.front_length_m + D;
-    for (int n = r.i(1, 3); n > 0; --n) {
-      Actor& c = add_car(su, r, lane, s + 2.5, 0, 0);
-      c.s = s + c.length / 2;
-      c.hazard = true;
-      s = c.s + c.length / 2 + r.u(2, 4);
-    }
+    add_stopped_queue(su, r, lane, s_e + kEgo.front_length_m + D, true);
     if (rd.fwd.size() > 1 && r.p(0.5)) {  // jammed neighbour lane
       const int k = ego_lane == 0 ? 1 : ego_lane - 1;
-      Path pl = make_path(su.net, {rd.fwd[k]});
-      double s2 = s_e + kEgo.front_length_m + D + r.u(-15, 5);
-      for (int n = r.i(1, 3); n > 0; --n) {
-        Actor& c = add_car(su, r, pl, s2, 0, 0);
-        c.s = s2 + c.length / 2;
-        s2 = c.s + c.length / 2 + r.u(2, 5);
-      }
+      const double s2 = s_e + kEgo.front_length_m + D + r.u(-15, 5);
+      add_jammed_lane(su, r, make_path(su.net, {rd.fwd[k]}), s2);
     }
   } else if (kind == "obstacle") {
     const double D = r.u(55, 80);
@@ -480,28 +488,18 @@ void scn_road(Setup& su, Rng& r, const std::string& kind) {
     su.actors.push_back(make_ego(epath, s_e, v_e, rs.limit));
     su.actors[0].aware_t = t_react;
     su.actors[0].v0_before_aware = v_e;
-    double s = s_e + kEgo.front_length_m;
+    const double s_front = s_e + kEgo.front_length_m;
     if (stopped) {
-      s += r.u(3, 8) + reaction_room(v_e, v_e, t_react);
-      for (int n = r.i(1, 3); n > 0; --n) {
-        Actor& c = add_car(su, r, lane, s + 2.5, 0, 0);
-        c.s = s + c.length / 2;
-        c.hazard = true;
-        s = c.s + c.length / 2 + r.u(2, 4);
-      }
+      const double D = r.u(3, 8) + reaction_room(v_e, v_e, t_react);
+      add_stopped_queue(su, r, lane, s_front + D, true);
     } else {
       const double vl = rs.limit * r.u(0.7, 0.95);
-      add_car(su, r, lane, s + r.u(35, 60), vl, rs.limit);
+      add_car(su, r, lane, s_front + r.u(35, 60), vl, rs.limit);
     }
     if (rd.fwd.size() > 1 && r.p(0.5)) {  // the neighbour lane is jammed in both
       const int k = ego_lane == 0 ? 1 : ego_lane - 1;
-      Path pl = make_path(su.net, {rd.fwd[k]});
-      double s2 = s_e + kEgo.front_length_m + r.u(-5, 15);
-      for (int n = r.i(1, 3); n > 0; --n) {
-        Actor& c = add_car(su, r, pl, s2, 0, 0);
-        c.s = s2 + c.length / 2;
-        s2 = c.s + c.length / 2 + r.u(2, 5);
-      }
+      const double s2 = s_front + r.u(-5, 15);
+      add_jammed_lane(su, r, make_path(su.net, {rd.fwd[k]}), s2);
     }
   } else {  // lane_follow
     su.actors.push_back(make_ego(epath, s_e, v_e, rs.limit));
