@@ -22,6 +22,7 @@ SceneDataset::SceneDataset(scene::SceneSourcePtr source, std::string split, Feat
   if (!source_) throw Error("SceneDataset: no scene source");
   tokens_ = source_->tokens(split_);
   if (tokens_.empty()) throw Error(source_->name() + ": split '" + split_ + "' has no scenes");
+  if (!with_camera_) memo_.resize(tokens_.size());
 }
 
 std::string SceneDataset::fingerprint() const {
@@ -56,7 +57,6 @@ Sample SceneDataset::get(size_t i) const {
     std::shared_ptr<const Sample> m;
     {
       std::lock_guard<std::mutex> l(memo_mu_);
-      if (memo_.empty()) memo_.resize(tokens_.size());
       m = memo_.at(i);
     }
     if (!m) {

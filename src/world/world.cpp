@@ -347,18 +347,21 @@ double reaction_room(double v, double limit, double t_react) {
   return dt * 0.5 * (v + v_react) + v_react * v_react / (2 * 2.2);
 }
 
-// 1-3 stopped cars in a row on `lane`, the first one's rear `s` metres along it, 2-4 m apart.
-void add_stopped_queue(Setup& su, Rng& r, const Path& lane, double s, bool hazard) {
+// The scenario's hazard: 1-3 stopped cars in a row on `lane`, the first one's rear `s` metres
+// along it, 2-4 m apart.
+void add_stopped_queue(Setup& su, Rng& r, const Path& lane, double s) {
   for (int n = r.i(1, 3); n > 0; --n) {
     Actor& c = add_car(su, r, lane, s + 2.5, 0, 0);
     c.s = s + c.length / 2;
-    c.hazard = hazard;
+    c.hazard = true;
     s = c.s + c.length / 2 + r.u(2, 4);
   }
 }
 
-// 1-3 stopped cars in a row on `lane` from `s`, 2-5 m apart: a jammed neighbour lane (scenery).
-void add_jammed_lane(Setup& su, Rng& r, const Path& lane, double s) {
+// Scenery: 1-3 stopped cars, 2-5 m apart, from `s` on the lane beside the ego's (the one to its
+// left, or to its right from the leftmost lane).
+void add_jammed_neighbour_lane(Setup& su, Rng& r, const Road& rd, int ego_lane, double s) {
+  const Path lane = make_path(su.net, {rd.fwd[ego_lane == 0 ? 1 : ego_lane - 1]});
   for (int n = r.i(1, 3); n > 0; --n) {
     Actor& c = add_car(su, r, lane, s, 0, 0);
     c.s = s + c.length / 2;
@@ -399,12 +402,9 @@ void scn_road(Setup& su, Rng& r, const std::string& kind) {
     const double D = r.u(10, 30) + reaction_room(v_e, rs.limit, t_react);
     su.actors.push_back(make_ego(epath, s_e, v_e, rs.limit));
     su.actors[0].aware_t = t_react;
-    add_stopped_queue(su, r, lane, s_e + kEgo.front_length_m + D, true);
-    if (rd.fwd.size() > 1 && r.p(0.5)) {  // jammed neighbour lane
-      const int k = ego_lane == 0 ? 1 : ego_lane - 1;
-      const double s2 = s_e + kEgo.front_length_m + D + r.u(-15, 5);
-      add_jammed_lane(su, r, make_path(su.net, {rd.fwd[k]}), s2);
-    }
+    add_stopped_queue(su, r, lane, s_e + kEgo.front_length_m + D);
+    if (rd.fwd.size() > 1 && r.p(0.5))
+      add_jammed_neighbour_lane(su, r, rd, ego_lane, s_e + kEgo.front_length_m + D + r.u(-15, 5));
   } else if (kind == "obstacle") {
     const double D = r.u(55, 80);
     v_e = std::min(rs.limit * r.u(0.5, 0.9), 12.0);
@@ -491,16 +491,13 @@ void scn_road(Setup& su, Rng& r, const std::string& kind) {
     const double s_front = s_e + kEgo.front_length_m;
     if (stopped) {
       const double D = r.u(3, 8) + reaction_room(v_e, v_e, t_react);
-      add_stopped_queue(su, r, lane, s_front + D, true);
+      add_stopped_queue(su, r, lane, s_front + D);
     } else {
       const double vl = rs.limit * r.u(0.7, 0.95);
       add_car(su, r, lane, s_front + r.u(35, 60), vl, rs.limit);
     }
-    if (rd.fwd.size() > 1 && r.p(0.5)) {  // the neighbour lane is jammed in both
-      const int k = ego_lane == 0 ? 1 : ego_lane - 1;
-      const double s2 = s_front + r.u(-5, 15);
-      add_jammed_lane(su, r, make_path(su.net, {rd.fwd[k]}), s2);
-    }
+    if (rd.fwd.size() > 1 && r.p(0.5))  // the neighbour lane is jammed in both
+      add_jammed_neighbour_lane(su, r, rd, ego_lane, s_front + r.u(-5, 15));
   } else {  // lane_follow
     su.actors.push_back(make_ego(epath, s_e, v_e, rs.limit));
     if (r.p(0.4)) add_car(su, r, lane, s_e + r.u(45, 80), rs.limit * r.u(0.8, 1.0), rs.limit);
