@@ -15,18 +15,20 @@
 #   steps-1 / steps-4   the full model's checkpoints, 1 / 4 denoising steps at inference (no training)
 #   anchors-10 / anchors-40   num_anchors and k-means k 10 / 40
 #
-# Sizing (2-core box, ~20-25 samples/s for prix-tiny): the demo's world (1000 curated scenes,
-# seed 0: 794 train / 100 test), 4 epochs per training, 3 seeds: 33 trainings of ~2.5 min, about
-# 1.5 h in all. Resumable: a row/seed whose score exists is not redone.
+# Sizing (2-core box): the demo's world (1000 curated scenes, seed 0: ~790 train / ~105 test),
+# 4 epochs per training on 2 single-thread processes x batch 4 (the recipe's global batch of 8;
+# ~35 samples/s for prix-tiny, as the demo trains), 3 seeds: 33 trainings of ~1.7 min, about 1 h
+# in all. Resumable: a row/seed whose score exists is not redone.
 #
 # Usage: bench/ablations.sh [OUT] [BUILD]     (default runs/ablations, build)
 #   ABL_SEEDS="0 1 2"  ABL_EPOCHS=4  ABL_SCENES=1000  ABL_WORLD_SEED=0  ABL_ROWS="full no-cart ..."
 #   ABL_MAX_STEPS=0 (steps per epoch; >0 only for a smoke run)  ABL_DOC=docs/ablations.md
+#   ABL_PROCS=2 (data-parallel processes per training, `prix train --procs`; the batch is split)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 OUT=${1:-runs/ablations}; BUILD=${2:-build}
 SEEDS=${ABL_SEEDS:-0 1 2}; EPOCHS=${ABL_EPOCHS:-4}; SCENES=${ABL_SCENES:-1000}; WSEED=${ABL_WORLD_SEED:-0}
-MAX_STEPS=${ABL_MAX_STEPS:-0}; DOC=${ABL_DOC:-docs/ablations.md}
+MAX_STEPS=${ABL_MAX_STEPS:-0}; DOC=${ABL_DOC:-docs/ablations.md}; PROCS=${ABL_PROCS:-2}
 ROWS=${ABL_ROWS:-full no-cart separate-cart no-agent-loss no-bev-loss no-aux-losses mlp-head transformer-head lstm-head steps-1 steps-4 anchors-10 anchors-40}
 mkdir -p "$OUT/bin" "$OUT/configs" "$OUT/runs" "$OUT/eval"
 # A private copy of the executable and its tensor module: rebuilding build/ during the study
@@ -76,8 +78,13 @@ recipe_yaml() {  # row -> training recipe path
     no-aux-losses) s+=" s|^  agent_class_weight: .*|  agent_class_weight: 0.0|; s|^  agent_box_weight: .*|  agent_box_weight: 0.0|;"
       s+=" s|^  bev_semantic_weight: .*|  bev_semantic_weight: 0.0|;" ;;
   esac
+  local batch
+  batch=$(sed -n 's/^batch_size: *\([0-9]*\).*/\1/p' configs/train/tiny.yaml)
+  [ -n "$batch" ] && [ $((batch % PROCS)) -eq 0 ] ||
+    { echo "ablations: configs/train/tiny.yaml's batch_size '$batch' does not split over $PROCS processes" >&2; exit 1; }
+  s+=" s|^batch_size: .*|batch_size: $((batch / PROCS))|;"
   sed "$s" configs/train/tiny.yaml > "$f"
-  for key in anchors val_every_epochs checkpoint_every_epochs max_steps_per_epoch "  agent_class_weight" "  bev_semantic_weight"; do
+  for key in anchors val_every_epochs checkpoint_every_epochs max_steps_per_epoch batch_size "  agent_class_weight" "  bev_semantic_weight"; do
     grep -q "^$key: " "$f" || { echo "ablations: configs/train/tiny.yaml has no '$key:' line" >&2; exit 1; }
   done
   echo "$f"
@@ -103,7 +110,7 @@ for row in $ROWS; do
         log "train $name ($EPOCHS epochs)"
         t0=$(date +%s)
         "$PRIX" train --model "$(model_yaml "$row")" --train "$(recipe_yaml "$row")" --data "world:$W" --out "$run" \
-          --seed "$seed" --epochs "$EPOCHS" > "$OUT/runs/$name.log" 2>&1 ||
+          --seed "$seed" --epochs "$EPOCHS" --procs "$PROCS" --threads 1 > "$OUT/runs/$name.log" 2>&1 ||
           { echo "ablations: training $name failed ($OUT/runs/$name.log):" >&2; tail -3 "$OUT/runs/$name.log" >&2; exit 1; }
         echo "$(( $(date +%s) - t0 ))" > "$run/train_seconds"
       fi
@@ -124,5 +131,5 @@ wall=$(( $(date +%s) - t_start ))
 
 # 5. table + chart into the docs
 python3 bench/ablations_report.py --out "$OUT" --doc "$DOC" --chart docs/images/ablations.png --rows "$ROWS" \
-  --seeds "$SEEDS" --epochs "$EPOCHS" --wall "$wall" --world "$W"
+  --seeds "$SEEDS" --epochs "$EPOCHS" --procs "$PROCS" --wall "$wall" --world "$W"
 log "done in $((wall / 60)) min: $DOC"

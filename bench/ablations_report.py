@@ -102,6 +102,7 @@ def main():
     ap.add_argument("--rows", required=True)
     ap.add_argument("--seeds", required=True)
     ap.add_argument("--epochs", required=True)
+    ap.add_argument("--procs", default="1")
     ap.add_argument("--wall", type=int, default=0)
     ap.add_argument("--world", required=True)
     a = ap.parse_args()
@@ -128,7 +129,8 @@ def main():
     full = stats["full"]["PDMS"][0] if "full" in stats else None
     lines = [BEGIN, "",
              f"Measured by `bench/ablations.sh`: world of {manifest['scenes']} curated scenes (seed {manifest['seed']}: "
-             f"{manifest['splits']['train']} train / {manifest['splits']['test']} test), {a.epochs} epochs per training, "
+             f"{manifest['splits']['train']} train / {manifest['splits']['test']} test), {a.epochs} epochs per training "
+             f"({a.procs} data-parallel process(es), global batch 8), "
              f"seeds {', '.join(seeds)}; PDMS (NAVSIM v1.1 rules, 0-100) on the test split, mean &#177; sample std over the "
              f"seeds; the whole study took {a.wall // 60} min on this 2-core machine.", "",
              "| row | PDMS | per seed | NC | DAC | DDC | TTC | EP | C | &#916; vs full | train s | paper (NAVSIM navtest PDMS) |",

@@ -16,8 +16,10 @@ namespace prix::app {
 
 namespace fs = std::filesystem;
 
-std::string resolve_model_config(const std::string& arg) {
-  if (file_exists(arg)) return arg;
+namespace {
+// Where configs/ may be: the current directory, the repo of the binary (build/prix -> repo),
+// the binary's folder, the source tree it was built from.
+std::vector<fs::path> config_roots() {
   std::vector<fs::path> roots = {fs::current_path()};
   char buf[4096];
   ssize_t n = ::readlink("/proc/self/exe", buf, sizeof buf - 1);
@@ -30,7 +32,19 @@ std::string resolve_model_config(const std::string& arg) {
 #ifdef PRIX_SOURCE_CONFIGS
   roots.push_back(fs::path(PRIX_SOURCE_CONFIGS).parent_path());
 #endif
-  for (auto& r : roots) {
+  return roots;
+}
+}  // namespace
+
+std::string resolve_config(const std::string& rel) {
+  for (auto& r : config_roots())
+    if (fs::exists(r / rel)) return (r / rel).string();
+  throw FileError(rel, "config not found (looked in the current directory and beside the prix binary)");
+}
+
+std::string resolve_model_config(const std::string& arg) {
+  if (file_exists(arg)) return arg;
+  for (auto& r : config_roots()) {
     for (auto cand : {r / "configs" / "model" / (arg + ".yaml"), r / "configs" / "model" / arg})
       if (fs::exists(cand)) return cand.string();
   }

@@ -16,6 +16,9 @@ namespace prix::app {
 // A model config path, or a preset name ("prix-tiny") looked up in ./configs/model and in the
 // configs/ folder next to the executable's source tree.
 std::string resolve_model_config(const std::string& arg);
+// A file under the repository, e.g. "configs/train/tiny.yaml": the current directory first, then
+// beside the binary (the same places as the model presets).
+std::string resolve_config(const std::string& rel);
 
 // Builds the model from a config (and weights, if given), in eval mode, with `threads` set.
 model::DrivingModel make_model(const std::string& config_arg, const std::string& weights, model::ModelConfig* cfg_out);

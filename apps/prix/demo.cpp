@@ -26,6 +26,7 @@
 #include "prix/report/report.h"
 #include "prix/torchutil/runtime.h"
 #include "prix/train/anchors.h"
+#include "prix/train/local_ranks.h"
 #include "prix/train/train_config.h"
 #include "prix/train/trainer.h"
 #include "prix/viz/bev.h"
@@ -43,18 +44,9 @@ using Clock = std::chrono::steady_clock;
 struct Opts {
   std::string out;
   uint64_t seed = 0;
-  int threads = 0, scenes = 0, epochs = 0;
+  int threads = 0, scenes = 0, epochs = 0, procs = 0;
   bool quick = false, no_curate = false;
 };
-
-std::string config_path(const std::string& rel) {
-  // configs/ next to the source tree of the binary (build/prix -> repo), or the current dir.
-  for (auto base : {fs::path(app::resolve_model_config("prix")).parent_path().parent_path().parent_path(), fs::current_path()}) {
-    auto p = base / rel;
-    if (fs::exists(p)) return p.string();
-  }
-  throw FileError(rel, "config not found");
-}
 
 using Trajs = std::map<std::string, std::vector<geom::Pose2>>;
 
@@ -96,7 +88,10 @@ prix::app::Verb v("demo", prix::app::tensor_verb_help("demo"), [](CLI::App& sub)
   prix::app::add_threads_option(sub, o->threads, "threads (default: all cores)");
   sub.add_option("--scenes", o->scenes, "world size (default 1000; --quick 120)");
   sub.add_option("--epochs", o->epochs, "prix-tiny epochs (default from configs/train/tiny.yaml; --quick 1)");
-  sub.add_flag("--quick", o->quick, "2-minute smoke run (tiny world, 1 epoch): checks the pipeline, not the planner");
+  sub.add_option("--procs", o->procs,
+                 "prix-tiny trains on this many data-parallel processes, the threads shared out and the recipe's batch "
+                 "split over them (default: 2 when there are 2 threads or more, else 1)");
+  sub.add_flag("--quick", o->quick, "smoke run of seconds (120-scene world, 1 epoch): checks the pipeline, not the planner");
   sub.add_flag("--no-curate", o->no_curate,
                "use every generated scene (default: NAVSIM's curation, only scenes constant velocity fails and the expert passes)");
   return std::function<int()>([o]() -> int {
@@ -105,11 +100,16 @@ prix::app::Verb v("demo", prix::app::tensor_verb_help("demo"), [](CLI::App& sub)
     if (o->scenes < 0) throw Error("demo: --scenes " + std::to_string(o->scenes) + " must be positive (0 = the default)");
     const int threads = set_threads(o->threads);
     const int scenes = o->scenes > 0 ? o->scenes : (o->quick ? 120 : 1000);
+    // prix-tiny's thin convolutions do not split across intra-op threads (2 threads trained at 21
+    // samples/s, 1 at 19.5): two single-thread processes on the same global batch train at 35.
+    if (o->procs < 0 || o->procs > threads)
+      throw Error("demo: --procs " + std::to_string(o->procs) + " must be in [1, " + std::to_string(threads) + "] (the threads)");
+    const int procs = o->procs > 0 ? o->procs : (threads >= 2 ? 2 : 1);
     // --quick writes elsewhere by default: its world (another size) must not meet a full run's.
     const std::string out = fs::absolute(!o->out.empty() ? o->out : (o->quick ? "runs/demo-quick" : "runs/demo")).string();
     make_dirs(out);
     log_info("demo: " + std::to_string(scenes) + " scenes, seed " + std::to_string(o->seed) + ", " + std::to_string(threads) +
-             " threads, report in " + out);
+             " threads (prix-tiny on " + std::to_string(procs) + " process(es)), report in " + out);
     nlohmann::ordered_json timing;
     auto lap = [&, last = Clock::now()](const std::string& what) mutable {
       double s = std::chrono::duration<double>(Clock::now() - last).count();
@@ -120,8 +120,13 @@ prix::app::Verb v("demo", prix::app::tensor_verb_help("demo"), [](CLI::App& sub)
     const std::string anchors = out + "/anchors.safetensors";
     // 0. the training recipes (prix-tiny and the blind baseline, with the demo's anchors and a
     // feature cache), checked before any work so that a bad --epochs fails at once
-    auto recipe = [&](const std::string& rel, const std::string& name, int epochs) {
-      auto tc = train::TrainConfig::from_file(config_path(rel));
+    auto recipe = [&](const std::string& rel, const std::string& name, int epochs, int procs) {
+      auto tc = train::TrainConfig::from_file(app::resolve_config(rel));
+      // The recipe's batch is the global batch: each of the processes takes its share.
+      if (tc.batch_size % procs != 0)
+        throw Error("demo: --procs " + std::to_string(procs) + " does not divide " + rel + "'s batch_size " +
+                    std::to_string(tc.batch_size));
+      tc.batch_size /= procs;
       tc.anchors = anchors;
       tc.seed = o->seed;
       tc.data.feature_cache = out + "/cache";
@@ -134,14 +139,14 @@ prix::app::Verb v("demo", prix::app::tensor_verb_help("demo"), [](CLI::App& sub)
       return p;
     };
     const std::vector<std::tuple<std::string, std::string, std::string>> trainings = {
-        {"prix-tiny", "prix-tiny", recipe("configs/train/tiny.yaml", "prix-tiny", o->quick ? 1 : o->epochs)},
-        {"ego-status-mlp", "ego-status-mlp", recipe("configs/train/ego-mlp.yaml", "ego-status-mlp", o->quick ? 2 : 0)}};
+        {"prix-tiny", "prix-tiny", recipe("configs/train/tiny.yaml", "prix-tiny", o->quick ? 1 : o->epochs, procs)},
+        {"ego-status-mlp", "ego-status-mlp", recipe("configs/train/ego-mlp.yaml", "ego-status-mlp", o->quick ? 2 : 0, 1)}};
     // 1. world
     const std::string world = out + "/world";
     world::CurationCounts curation;
     const bool curated = !o->no_curate;
     {
-      auto wc = world::load_world_config(config_path("configs/world/default.yaml"));
+      auto wc = world::load_world_config(app::resolve_config("configs/world/default.yaml"));
       wc.curation.enabled = curated;
       world::DatasetOptions d;
       d.out = world, d.scenes = scenes, d.seed = o->seed, d.threads = threads;
@@ -172,9 +177,10 @@ prix::app::Verb v("demo", prix::app::tensor_verb_help("demo"), [](CLI::App& sub)
       r.out_dir = out + "/runs/" + name;
       // The blind MLP's matrices are too small to share: with two intra-op threads its 40 epochs
       // took 56 s (the pool's workers spin-wait between ops), with one 10 s.
-      r.threads = name == "ego-status-mlp" ? 1 : threads;
+      const int p = name == "ego-status-mlp" ? 1 : procs;
+      r.threads = name == "ego-status-mlp" ? 1 : std::max(1, threads / p);
       fs::remove_all(r.out_dir);  // a demo run starts clean (use `prix train --resume` to continue)
-      runs[name] = train::run_training(r);
+      runs[name] = train::run_training_local(r, p);
       lap("train " + name);
     }
     // 4. plan the test split with both models, score every agent
@@ -258,8 +264,8 @@ prix::app::Verb v("demo", prix::app::tensor_verb_help("demo"), [](CLI::App& sub)
                              {"candidates", curation.candidates}, {"kept", curation.kept}};
     summary["metric"] = "PDMS, navsim-v1.1 rules, 0-100 scale, test split";
     for (auto& [name, r] : runs)
-      summary["training"][name] = {{"epochs", r.epochs}, {"steps", r.steps}, {"samples_per_s", r.samples_per_s}, {"wall_s", r.wall_s},
-                                   {"weights", r.final_weights}};
+      summary["training"][name] = {{"epochs", r.epochs},       {"steps", r.steps},   {"samples_per_s", r.samples_per_s},
+                                   {"processes", name == "prix-tiny" ? procs : 1}, {"wall_s", r.wall_s}, {"weights", r.final_weights}};
     summary["timing_s"] = timing;
     summary["pictures"] = pictures;
     summary["report"] = "report.html";

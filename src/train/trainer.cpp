@@ -88,7 +88,8 @@ TrainRunResult run_training(const TrainRunOptions& opt) {
   const int threads = set_threads(opt.threads);
   if (!(opt.dist_timeout_s > 0) || opt.dist_timeout_s > 86400)
     throw Error("train: --dist-timeout " + std::to_string(opt.dist_timeout_s) + " must be in (0, 86400] seconds");
-  auto dist = Distributed::from_env(std::chrono::milliseconds(static_cast<int64_t>(opt.dist_timeout_s * 1000)));
+  auto dist = Distributed::init(opt.dist ? *opt.dist : DistEnv::from_env(),
+                                  std::chrono::milliseconds(static_cast<int64_t>(opt.dist_timeout_s * 1000)));
   // One writer per run folder (rank 0 writes everything).
   std::unique_ptr<RunLock> lock;
   if (dist->is_main()) lock = std::make_unique<RunLock>(opt.out_dir);

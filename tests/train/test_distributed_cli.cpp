@@ -86,4 +86,48 @@ TEST(DistributedCli, AloneRankGivesUpAfterTheTimeout) {
   EXPECT_NE(run_command(std::string(PRIX_BINARY) + " train --model prix-tiny --train x --data y --out z --dist-timeout 0").code, 0);
 }
 
+std::string procs_cmd(const std::string& out, const std::string& extra) {
+  return std::string(PRIX_BINARY) + " train --model prix-tiny --train " + PRIX_SOURCE_DIR + "/configs/train/tiny.yaml --data '" +
+         source("navmini_fixture") + "' --train-split navmini_fixture --val-split navmini_fixture --threads 1 --out " + out + " " +
+         extra;
+}
+
+std::string file_bytes(const std::string& p) { return run_command("cat " + p).out; }
+
+// `--procs 2` starts the second rank itself: the same weights, byte for byte, as two processes
+// launched torchrun-style by hand.
+TEST(DistributedCli, ProcsTrainsAsTwoLaunchedRanks) {
+  const std::string dir = std::string(PRIX_BUILD_DIR) + "/test-dist-cli/procs";
+  fs::remove_all(dir);
+  auto a = run_command(procs_cmd(dir + "/a", "--epochs 2 --procs 2"));
+  ASSERT_EQ(a.code, 0) << a.out;
+  EXPECT_NE(a.out.find("batch 8 x 2 process(es)"), std::string::npos) << a.out;
+  EXPECT_TRUE(fs::exists(dir + "/a/rank1.log"));
+  auto p = run_pair(train_cmd(0, free_port() + 3, "navmini_fixture", dir + "/b"),
+                    train_cmd(1, free_port() + 3, "navmini_fixture", dir + "/b1"), dir + "/pair");
+  ASSERT_EQ(p.code0, 0) << p.out0;
+  ASSERT_EQ(p.code1, 0) << p.out1;
+  const std::string wa = file_bytes(dir + "/a/checkpoints/final.safetensors"), wb = file_bytes(dir + "/b/checkpoints/final.safetensors");
+  EXPECT_GT(wa.size(), 1000u);
+  EXPECT_TRUE(wa == wb) << "--procs 2 and two launched ranks trained different weights";
+}
+
+// A child rank that dies ends the run at once with one line naming it (no wait for Gloo's
+// timeout) and no final checkpoint; --procs inside a launched group is refused.
+TEST(DistributedCli, ProcsStopsWhenAChildRankDies) {
+  const std::string dir = std::string(PRIX_BUILD_DIR) + "/test-dist-cli/procs-dies";
+  fs::remove_all(dir);
+  const auto t0 = std::chrono::steady_clock::now();
+  auto r = run_command("{ " + procs_cmd(dir, "--epochs 500 --procs 2") + " & p=$!; sleep 4; pkill -KILL -P $p; wait $p; } 2>&1");
+  const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  EXPECT_EQ(r.code, 1) << r.out;
+  EXPECT_LT(s, 60.0) << r.out;
+  EXPECT_NE(r.out.find("prix: error: train: rank 1 was killed by signal"), std::string::npos) << r.out;
+  EXPECT_FALSE(fs::exists(dir + "/checkpoints/final.safetensors"));
+  auto in_group = run_command("WORLD_SIZE=2 RANK=0 " + procs_cmd(dir + "-g", "--epochs 1 --procs 2"));
+  EXPECT_EQ(in_group.code, 1) << in_group.out;
+  EXPECT_NE(in_group.out.find("inside a launched group"), std::string::npos) << in_group.out;
+  EXPECT_NE(run_command(procs_cmd(dir + "-z", "--epochs 1 --procs 0")).code, 0);
+}
+
 }  // namespace

@@ -23,17 +23,9 @@
 #include <string>
 #include <vector>
 
-namespace prix::train {
+#include "prix/train/dist_env.h"
 
-struct DistEnv {
-  int world_size = 1;
-  int rank = 0;
-  int local_rank = 0;
-  std::string master_addr = "127.0.0.1";
-  int master_port = 29500;
-  // Reads the variables above; malformed or inconsistent values throw prix::Error.
-  static DistEnv from_env();
-};
+namespace prix::train {
 
 class Distributed {
  public:

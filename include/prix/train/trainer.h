@@ -3,10 +3,12 @@
 // checkpoints (train/loop.h), resumable bit-exactly on CPU.
 #pragma once
 #include <map>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include "prix/eval/scorer.h"
+#include "prix/train/dist_env.h"
 #include "prix/scene/source.h"
 
 namespace prix::train {
@@ -28,6 +30,9 @@ struct TrainRunOptions {
   bool force = false;
   // Distributed rendezvous timeout (WORLD_SIZE > 1): how long ranks wait for each other at start.
   double dist_timeout_s = 300;
+  // Rank and group of this process; unset = from the environment (torchrun's variables). Set by
+  // run_training_local (train/local_ranks.h) for the rank it runs in-process.
+  std::optional<DistEnv> dist;
 };
 
 struct ValidationScore {

@@ -1,0 +1,63 @@
+// `prix demo --quick`, the pipeline a new user runs first, end to end: world, anchors, prix-tiny on
+// two data-parallel processes, the blind MLP, scores, report. Oracles: the curation rule itself
+// (every kept scene has expert PDMS >= 0.8 and constant-velocity PDMS < 0.8, so the means fall on
+// either side of 80), the per-kind table adding up to the split, the recipe's batch split over the
+// processes.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "../common/run_command.h"
+
+namespace {
+namespace fs = std::filesystem;
+using prix::test_support::run_command;
+
+std::string slurp(const std::string& p) {
+  std::ifstream f(p);
+  return std::string(std::istreambuf_iterator<char>(f), {});
+}
+
+TEST(DemoCli, QuickRunsTheWholeStoryFromAnyDirectory) {
+  const std::string dir = std::string(PRIX_BUILD_DIR) + "/test-demo-cli";
+  fs::remove_all(dir);
+  fs::create_directories(dir + "/cwd");
+  // A file named like a model preset in the current directory once sent the demo looking for
+  // configs/ in the wrong place.
+  std::ofstream(dir + "/cwd/prix") << "not a config\n";
+  const auto r = run_command("cd " + dir + "/cwd && " + PRIX_BINARY + " demo --quick --threads 2 --out " + dir + "/out 2>&1");
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_NE(r.out.find("prix-tiny on 2 process(es)"), std::string::npos) << r.out;
+  const auto j = nlohmann::json::parse(slurp(dir + "/out/summary.json"));
+  const int test = j["scenes"]["test"];
+  ASSERT_GT(test, 0);
+  for (const char* a : {"prix-tiny", "ego-status-mlp", "constant-velocity", "expert"}) {
+    ASSERT_TRUE(j["agents"].contains(a)) << a;
+    EXPECT_EQ(j["agents"][a]["scenes"].get<int>(), test) << a;
+  }
+  EXPECT_GE(j["agents"]["expert"]["PDMS"].get<double>(), 80.0);
+  EXPECT_LT(j["agents"]["constant-velocity"]["PDMS"].get<double>(), 80.0);
+  int by_kind = 0;
+  for (auto& [kind, agents] : j["by_kind"].items()) by_kind += agents["expert"]["scenes"].get<int>();
+  EXPECT_EQ(by_kind, test);
+  EXPECT_EQ(j["training"]["prix-tiny"]["processes"].get<int>(), 2);
+  EXPECT_EQ(j["training"]["ego-status-mlp"]["processes"].get<int>(), 1);
+  // tiny.yaml's batch of 8 is the global batch: 4 per process.
+  EXPECT_NE(slurp(dir + "/out/prix-tiny.train.yaml").find("batch_size: 4\n"), std::string::npos);
+  EXPECT_TRUE(fs::exists(dir + "/out/runs/prix-tiny/rank1.log"));
+  EXPECT_TRUE(fs::exists(dir + "/out/report.html"));
+  EXPECT_NE(slurp(dir + "/out/summary.md").find("### PDMS per scenario kind"), std::string::npos);
+}
+
+TEST(DemoCli, ProcsBeyondTheThreadsIsOneClearError) {
+  const auto r = run_command(std::string(PRIX_BINARY) + " demo --quick --threads 2 --procs 3 --out " + PRIX_BUILD_DIR +
+                             "/test-demo-cli-bad 2>&1");
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.out.find("prix: error: demo: --procs 3 must be in [1, 2]"), std::string::npos) << r.out;
+  EXPECT_FALSE(fs::exists(std::string(PRIX_BUILD_DIR) + "/test-demo-cli-bad/world"));
+}
+
+}  // namespace
