@@ -78,7 +78,7 @@ class Children {
       if (c->watcher.joinable()) c->watcher.join();
     for (auto& c : kids_)
       if (c->status != 0)
-        throw Error("train: rank " + std::to_string(c->rank) + " " + describe(c->status) + " (its log: " + c->log + ")");
+        throw Error("train: " + failure(*c) + " (its log: " + c->log + ")");
   }
 
   // Stops the children still running (rank 0 failed) and reaps them.
@@ -114,6 +114,31 @@ class Children {
     return "ended abnormally";
   }
 
+  // The child's last words (its error line), for the one line rank 0 prints.
+  static std::string last_line(const std::string& log) {
+    std::string text;
+    try {
+      text = read_file(log);
+    } catch (const std::exception&) {
+      return "";
+    }
+    std::string line, cur;  // progress bars redraw with \r: split on both
+    for (char ch : text + "\n") {
+      if (ch == '\n' || ch == '\r') {
+        if (cur.find_first_not_of(" \t") != std::string::npos) line = cur;
+        cur.clear();
+      } else {
+        cur += ch;
+      }
+    }
+    return line.size() > 300 ? line.substr(0, 300) + "..." : line;
+  }
+
+  static std::string failure(const Child& c) {
+    const std::string last = last_line(c.log);
+    return "rank " + std::to_string(c.rank) + " " + describe(c.status) + (last.empty() ? "" : " (" + last + ")");
+  }
+
   void watch(Child& c) {
     int st = 0;
     while (::waitpid(c.pid, &st, 0) < 0 && errno == EINTR) {
@@ -121,7 +146,7 @@ class Children {
     c.status = st;
     c.done = true;
     if (st != 0 && !stopping_) {
-      std::fprintf(stderr, "prix: error: train: rank %d %s; stopping (its log: %s)\n", c.rank, describe(st).c_str(), c.log.c_str());
+      std::fprintf(stderr, "prix: error: train: %s; stopping (its log: %s)\n", failure(c).c_str(), c.log.c_str());
       std::fflush(stderr);
       stopping_ = true;
       for (auto& o : kids_)
