@@ -7,7 +7,6 @@
 #include <cstdio>
 #include <filesystem>
 #include <set>
-#include <tuple>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -138,9 +137,17 @@ prix::app::Verb v("demo", prix::app::tensor_verb_help("demo"), [](CLI::App& sub)
       write_file_atomic(p, tc.to_yaml());
       return p;
     };
-    const std::vector<std::tuple<std::string, std::string, std::string>> trainings = {
-        {"prix-tiny", "prix-tiny", recipe("configs/train/tiny.yaml", "prix-tiny", o->quick ? 1 : o->epochs, procs)},
-        {"ego-status-mlp", "ego-status-mlp", recipe("configs/train/ego-mlp.yaml", "ego-status-mlp", o->quick ? 2 : 0, 1)}};
+    // How each model trains: prix-tiny on `procs` processes sharing the threads; the blind MLP on
+    // one process and one thread (its matrices are too small to share: with two intra-op threads
+    // its 40 epochs took 56 s, the pool's workers spin-waiting between ops, with one 10 s).
+    struct Training {
+      std::string name, recipe;
+      int procs, threads;
+    };
+    const std::vector<Training> trainings = {
+        {"prix-tiny", recipe("configs/train/tiny.yaml", "prix-tiny", o->quick ? 1 : o->epochs, procs), procs,
+         std::max(1, threads / procs)},
+        {"ego-status-mlp", recipe("configs/train/ego-mlp.yaml", "ego-status-mlp", o->quick ? 2 : 0, 1), 1, 1}};
     // 1. world
     const std::string world = out + "/world";
     world::CurationCounts curation;
@@ -169,19 +176,16 @@ prix::app::Verb v("demo", prix::app::tensor_verb_help("demo"), [](CLI::App& sub)
     lap("anchors");
     std::map<std::string, train::TrainRunResult> runs;
     // 3. training
-    for (auto& [name, model, recipe_path] : trainings) {
+    for (auto& t : trainings) {
       train::TrainRunOptions r;
-      r.model_config = app::resolve_model_config(model);
-      r.train_config = recipe_path;
+      r.model_config = app::resolve_model_config(t.name);  // the model preset of the same name
+      r.train_config = t.recipe;
       r.data = source->name();
-      r.out_dir = out + "/runs/" + name;
-      // The blind MLP's matrices are too small to share: with two intra-op threads its 40 epochs
-      // took 56 s (the pool's workers spin-wait between ops), with one 10 s.
-      const int p = name == "ego-status-mlp" ? 1 : procs;
-      r.threads = name == "ego-status-mlp" ? 1 : std::max(1, threads / p);
+      r.out_dir = out + "/runs/" + t.name;
+      r.threads = t.threads;
       fs::remove_all(r.out_dir);  // a demo run starts clean (use `prix train --resume` to continue)
-      runs[name] = train::run_training_local(r, p);
-      lap("train " + name);
+      runs[t.name] = train::run_training_local(r, t.procs);
+      lap("train " + t.name);
     }
     // 4. plan the test split with both models, score every agent
     set_threads(threads);
@@ -263,9 +267,11 @@ prix::app::Verb v("demo", prix::app::tensor_verb_help("demo"), [](CLI::App& sub)
       summary["curation"] = {{"rule", "constant velocity PDMS < 0.8 and expert PDMS >= 0.8 (NAVSIM's curation)"},
                              {"candidates", curation.candidates}, {"kept", curation.kept}};
     summary["metric"] = "PDMS, navsim-v1.1 rules, 0-100 scale, test split";
-    for (auto& [name, r] : runs)
-      summary["training"][name] = {{"epochs", r.epochs},       {"steps", r.steps},   {"samples_per_s", r.samples_per_s},
-                                   {"processes", name == "prix-tiny" ? procs : 1}, {"wall_s", r.wall_s}, {"weights", r.final_weights}};
+    for (auto& t : trainings) {
+      const auto& r = runs[t.name];
+      summary["training"][t.name] = {{"epochs", r.epochs},      {"steps", r.steps},   {"samples_per_s", r.samples_per_s},
+                                     {"processes", t.procs}, {"wall_s", r.wall_s}, {"weights", r.final_weights}};
+    }
     summary["timing_s"] = timing;
     summary["pictures"] = pictures;
     summary["report"] = "report.html";
@@ -278,8 +284,8 @@ prix::app::Verb v("demo", prix::app::tensor_verb_help("demo"), [](CLI::App& sub)
       for (std::string a : {"prix-tiny", "ego-status-mlp", "constant-velocity", "expert"}) in.agents.push_back({a, &scored[a], agent_fns[a]});
       in.scenes = scene_info;
       in.load_scene = [&](size_t i) { return source->load(tokens[i], true); };
-      for (auto& [name, model, recipe_path] : trainings)
-        for (auto& c : report::training_charts(out + "/runs/" + name, name)) in.charts.push_back(std::move(c));
+      for (auto& t : trainings)
+        for (auto& c : report::training_charts(out + "/runs/" + t.name, t.name)) in.charts.push_back(std::move(c));
       report::ReportOptions rep_opt;
       rep_opt.seed = o->seed;
       auto st = report::write_html_report(out, in, rep_opt);

@@ -90,9 +90,7 @@ class Children {
       if (c->watcher.joinable()) {
         c->watcher.join();
       } else if (!c->done) {  // started, never watched
-        int st = 0;
-        while (::waitpid(c->pid, &st, 0) < 0 && errno == EINTR) {
-        }
+        reap(c->pid);
         c->done = true;
       }
     }
@@ -107,6 +105,14 @@ class Children {
     std::atomic<bool> done{false};
     int status = 0;
   };
+
+  // Waits for the child to end; its wait status.
+  static int reap(pid_t pid) {
+    int st = 0;
+    while (::waitpid(pid, &st, 0) < 0 && errno == EINTR) {
+    }
+    return st;
+  }
 
   static std::string describe(int status) {
     if (WIFEXITED(status)) return "exited with status " + std::to_string(WEXITSTATUS(status));
@@ -140,9 +146,7 @@ class Children {
   }
 
   void watch(Child& c) {
-    int st = 0;
-    while (::waitpid(c.pid, &st, 0) < 0 && errno == EINTR) {
-    }
+    const int st = reap(c.pid);
     c.status = st;
     c.done = true;
     if (st != 0 && !stopping_) {
