@@ -2,6 +2,7 @@
 
 #include "prix/core/atomic_file.h"
 #include "prix/core/config.h"
+#include "../common/scratch.h"
 
 using namespace prix;
 
@@ -65,12 +66,12 @@ TEST(Config, DuplicateKeysEmptyValuesAndEmptyFilesAreErrors) {
 }
 
 TEST(AtomicFile, WritesCompletelyOrNotAtAll) {
-  const std::string p = ::testing::TempDir() + "/sub/dir/file.txt";
+  const std::string p = prix::test_support::scratch_path("sub/dir/file.txt");
   write_file_atomic(p, std::string("hello"));
   EXPECT_EQ(read_file(p), "hello");
   EXPECT_THROW(write_file_atomic(p, [](std::ostream&) { throw Error("writer failed"); }), Error);
   EXPECT_EQ(read_file(p), "hello");  // the old content survives a failed write
-  EXPECT_THROW(read_file(::testing::TempDir() + "/missing"), FileError);
+  EXPECT_THROW(read_file(prix::test_support::scratch_path("missing")), FileError);
 }
 
 // Found by fuzz_world_config: a YAML complex key (`? key`) made finish() throw yaml-cpp's own

@@ -11,6 +11,7 @@
 #include "prix/core/atomic_file.h"
 #include "prix/core/error.h"
 #include "prix/core/image_io.h"
+#include "../common/scratch.h"
 
 using namespace prix;
 namespace fs = std::filesystem;
@@ -123,7 +124,7 @@ TEST(ImageIo, EncodersMatchOpenCv) {
     EXPECT_EQ(cv::norm(back, *m, cv::NORM_INF), 0.0) << m->channels();
   }
   // And read_image_rgb reads our PNG (libpng) to the RGB pixels.
-  const std::string p = testing::TempDir() + "/enc.png";
+  const std::string p = prix::test_support::scratch_path("enc.png");
   write_file_atomic(p, encode_png(bgr.data, bgr.cols, bgr.rows, 3, bgr.step[0]));
   RgbImage img = read_image_rgb(p);
   cv::Mat rgb;

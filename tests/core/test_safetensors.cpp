@@ -6,6 +6,7 @@
 #include "prix/core/atomic_file.h"
 #include "prix/core/error.h"
 #include "prix/core/safetensors.h"
+#include "../common/scratch.h"
 
 using namespace prix;
 
@@ -113,10 +114,10 @@ TEST(Safetensors, HostileAndTruncatedFilesAreClearErrors) {
 }
 
 TEST(Safetensors, FileWriteIsAtomicAndReadable) {
-  const std::string p = ::testing::TempDir() + "/st_atomic.safetensors";
+  const std::string p = prix::test_support::scratch_path("st_atomic.safetensors");
   SafeTensors st;
   st.add("a", make(DType::I64, {5}));
   write_safetensors(p, st);
   EXPECT_EQ(read_safetensors(p).find("a")->bytes, st.find("a")->bytes);
-  EXPECT_THROW(read_safetensors(::testing::TempDir() + "/nope.safetensors"), FileError);
+  EXPECT_THROW(read_safetensors(prix::test_support::scratch_path("nope.safetensors")), FileError);
 }

@@ -10,13 +10,14 @@
 #include "prix/data/source_spec.h"
 #include "prix/world/dataset.h"
 #include "prix/world/world.h"
+#include "../common/scratch.h"
 
 using namespace prix;
 namespace fs = std::filesystem;
 
 namespace {
 fs::path small_world(const std::string& name) {
-  const fs::path dir = fs::path(::testing::TempDir()) / name;
+  const fs::path dir = fs::path(prix::test_support::scratch_path(name));
   fs::remove_all(dir);
   world::WorldConfig wc;
   wc.camera_width = 240, wc.camera_height = 135;

@@ -9,6 +9,7 @@
 #include "prix/core/error.h"
 #include "prix/eval/cases.h"
 #include "prix/eval/runner.h"
+#include "../common/scratch.h"
 
 using namespace prix;
 using namespace prix::eval;
@@ -21,7 +22,7 @@ json golden(const char* file) {
 }
 
 std::vector<NavsimCase> parse(const json& j) {
-  std::string path = testing::TempDir() + "/v22_case.json";
+  std::string path = prix::test_support::scratch_path("v22_case.json");
   std::ofstream(path) << j.dump();
   return read_navsim_cases(path);
 }

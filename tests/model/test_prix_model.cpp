@@ -17,12 +17,13 @@
 #include "prix/model/weights.h"
 #include "../common/no_dropout.h"
 #include "test_model_helpers.h"
+#include "../common/scratch.h"
 
 using namespace prix;
 using namespace prix::model;
 
 namespace {
-std::string tmp_path(const std::string& name) { return ::testing::TempDir() + "/" + name; }
+std::string tmp_path(const std::string& name) { return prix::test_support::scratch_path(name); }
 PrixOutputs run(PrixModel& m, int B, NoiseMode mode = NoiseMode::Zero, uint64_t seed = 1) {
   const auto& c = m->config();
   torch::manual_seed(seed);

@@ -14,12 +14,13 @@
 #include "prix/train/optim.h"
 #include "../common/no_dropout.h"
 #include "prix/data/source_spec.h"
+#include "../common/scratch.h"
 
 using namespace prix;
 namespace fs = std::filesystem;
 
 TEST(Overfit, EightScenesLossDropsByNinetyPercent) {
-  const fs::path dir = fs::path(::testing::TempDir()) / "overfit_world";
+  const fs::path dir = fs::path(prix::test_support::scratch_path("overfit_world"));
   fs::remove_all(dir);
   const std::string cmd = std::string(PRIX_BINARY) + " world generate --no-progress --config " PRIX_SOURCE_DIR
                           "/configs/world/default.yaml --scenes 12 --seed 3 --out " + dir.string() + " > /dev/null 2>&1";

@@ -8,6 +8,7 @@
 #include <unistd.h>
 
 #include "../common/run_command.h"
+#include "../common/scratch.h"
 
 namespace fs = std::filesystem;
 
@@ -16,7 +17,7 @@ prix::test_support::CommandResult sh(const std::string& cmd) { return prix::test
 }  // namespace
 
 TEST(TrainCli, TrainsScoresAndRejectsBadRecipes) {
-  const fs::path dir = fs::path(::testing::TempDir()) / "train_cli";
+  const fs::path dir = fs::path(prix::test_support::scratch_path("train_cli"));
   fs::remove_all(dir);
   fs::create_directories(dir);
   const std::string bin = PRIX_BINARY;
