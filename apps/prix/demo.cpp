@@ -40,6 +40,14 @@ namespace fs = std::filesystem;
 using namespace prix;
 using Clock = std::chrono::steady_clock;
 
+// The demo's world: 1200 curated scenes, of which ~25% test, ~8% validation, ~67% (~800)
+// training. With the world's default 10% test split (~100 scenes) one scene flipping DAC or NC
+// moves PDMS by ~1 point, and two checkpoints of one training differed by up to 4 points on it
+// (docs/training.md, "A test split that can tell"); three times the test scenes shrink that noise
+// by ~1.7 while training sees as many scenes as before.
+constexpr int kDemoScenes = 1200;
+constexpr double kDemoValFraction = 0.08, kDemoTestFraction = 0.25;
+
 struct Opts {
   std::string out;
   uint64_t seed = 0;
@@ -85,7 +93,7 @@ prix::app::Verb v("demo", prix::app::tensor_verb_help("demo"), [](CLI::App& sub)
   sub.add_option("--out", o->out, "report directory (default runs/demo, with --quick runs/demo-quick)");
   sub.add_option("--seed", o->seed, "seed of the world and of training")->capture_default_str();
   prix::app::add_threads_option(sub, o->threads, "threads (default: all cores)");
-  sub.add_option("--scenes", o->scenes, "world size (default 1000; --quick 120)");
+  sub.add_option("--scenes", o->scenes, "world size (default 1200: ~800 training, ~100 validation, ~300 test scenes; --quick 120)");
   sub.add_option("--epochs", o->epochs, "prix-tiny epochs (default from configs/train/tiny.yaml; --quick 1)");
   sub.add_option("--procs", o->procs,
                  "prix-tiny trains on this many data-parallel processes, the threads shared out and the recipe's batch "
@@ -98,7 +106,7 @@ prix::app::Verb v("demo", prix::app::tensor_verb_help("demo"), [](CLI::App& sub)
     if (o->epochs < 0) throw Error("demo: --epochs " + std::to_string(o->epochs) + " must be positive (0 = the recipe's)");
     if (o->scenes < 0) throw Error("demo: --scenes " + std::to_string(o->scenes) + " must be positive (0 = the default)");
     const int threads = set_threads(o->threads);
-    const int scenes = o->scenes > 0 ? o->scenes : (o->quick ? 120 : 1000);
+    const int scenes = o->scenes > 0 ? o->scenes : (o->quick ? 120 : kDemoScenes);
     // prix-tiny's thin convolutions do not split across intra-op threads (2 threads trained at 21
     // samples/s, 1 at 19.5): two single-thread processes on the same global batch train at 35.
     if (o->procs < 0 || o->procs > threads)
@@ -155,6 +163,7 @@ prix::app::Verb v("demo", prix::app::tensor_verb_help("demo"), [](CLI::App& sub)
     {
       auto wc = world::load_world_config(app::resolve_config("configs/world/default.yaml"));
       wc.curation.enabled = curated;
+      wc.val_fraction = kDemoValFraction, wc.test_fraction = kDemoTestFraction;
       world::DatasetOptions d;
       d.out = world, d.scenes = scenes, d.seed = o->seed, d.threads = threads;
       if (wc.curation.enabled) d.filter = eval::curation_filter(wc.curation);

@@ -1,9 +1,14 @@
-# prix-tiny on a 2-core CPU in minutes (the demo). The official losses with two CPU-budget changes
+# prix-tiny on a 2-core CPU in minutes (the demo). The official losses with these CPU-budget changes
 # (docs/training.md, "Why the official recipe does not learn in minutes"):
 #  * trajectory_cls_weight 200 (official 10): at initialisation the status and image reach the
 #    planner head ~100x attenuated; with the official weight, 1k steps leave the plan
 #    input-independent (mode classification stuck at its prior). A strong mode-classification
 #    signal makes the trunk carry the command, speed and scene to the head within minutes.
+#  * trajectory_reg_weight 48 (official 8): keeps the regression from drowning under the 20x
+#    classification weight (official ratio reg/cls 0.8, here 0.24). With 8 the modes were chosen
+#    well but refined coarsely: on curves the plan ran ~5 m too far along the arc at the scene's
+#    speed and left the road (DAC). Seed-2 demo world, 15 epochs: reg 8 / 24 / 48 / 80 / 160 scored
+#    79.2 / 81.8 / 84.4 / 83.5 / 70.1 PDMS (160 starves the mode choice). docs/training.md.
 #  * diffusion_t_max 11 (official 50): train on anchors noised about as much as inference noises
 #    them (t = 8, denoising steps labelled 10 and 0), which lowers the regression's noise floor
 #    from ~0.95 m to ~0.6 m. It must exceed 10 so that the first inference step's timestep label
@@ -54,7 +59,7 @@ loss:
   agent_box_weight: 1.0
   bev_semantic_weight: 14.0
   trajectory_cls_weight: 200.0
-  trajectory_reg_weight: 8.0
+  trajectory_reg_weight: 48.0
   focal_gamma: 2.0
   focal_alpha: 0.25
 data:

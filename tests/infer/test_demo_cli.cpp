@@ -34,6 +34,12 @@ TEST(DemoCli, QuickRunsTheWholeStoryFromAnyDirectory) {
   const auto j = nlohmann::json::parse(slurp(dir + "/out/summary.json"));
   const int test = j["scenes"]["test"];
   ASSERT_GT(test, 0);
+  // The demo's world holds out a quarter of its scenes for the test (the world's default is 10%):
+  // ~100 test scenes could not tell two nearly equal planners apart (docs/training.md).
+  const auto manifest = nlohmann::json::parse(slurp(dir + "/out/world/manifest.json"));
+  EXPECT_NE(manifest["config_yaml"].get<std::string>().find("test_fraction: 0.25\n"), std::string::npos);
+  EXPECT_GT(test, manifest["splits"]["val"].get<int>());
+  EXPECT_EQ(manifest["splits"]["train"].get<int>() + manifest["splits"]["val"].get<int>() + test, 120);
   for (const char* a : {"prix-tiny", "ego-status-mlp", "constant-velocity", "expert"}) {
     ASSERT_TRUE(j["agents"].contains(a)) << a;
     EXPECT_EQ(j["agents"][a]["scenes"].get<int>(), test) << a;
