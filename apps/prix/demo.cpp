@@ -43,7 +43,7 @@ using Clock = std::chrono::steady_clock;
 // The demo's world: 1200 curated scenes, of which ~25% test, ~8% validation, ~67% (~800)
 // training. With the world's default 10% test split (~100 scenes) one scene flipping DAC or NC
 // moves PDMS by ~1 point, and two checkpoints of one training differed by up to 4 points on it
-// (docs/training.md, "A test split that can tell"); three times the test scenes shrink that noise
+// (docs/training.md, "The regression weight, and a test split that can tell"); three times the test scenes shrink that noise
 // by ~1.7 while training sees as many scenes as before.
 constexpr int kDemoScenes = 1200;
 constexpr double kDemoValFraction = 0.08, kDemoTestFraction = 0.25;

@@ -35,7 +35,7 @@ TEST(DemoCli, QuickRunsTheWholeStoryFromAnyDirectory) {
   const int test = j["scenes"]["test"];
   ASSERT_GT(test, 0);
   // The demo's world holds out a quarter of its scenes for the test (the world's default is 10%):
-  // ~100 test scenes could not tell two nearly equal planners apart (docs/training.md).
+  // ~100 test scenes could not tell two nearly equal planners apart (docs/training.md, "The regression weight, and a test split that can tell").
   const auto manifest = nlohmann::json::parse(slurp(dir + "/out/world/manifest.json"));
   EXPECT_NE(manifest["config_yaml"].get<std::string>().find("test_fraction: 0.25\n"), std::string::npos);
   EXPECT_GT(test, manifest["splits"]["val"].get<int>());

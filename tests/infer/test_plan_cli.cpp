@@ -1,13 +1,12 @@
 // `prix plan` end to end on images written by `prix world generate`, and its bad-input errors.
 #include <gtest/gtest.h>
 
-#include <unistd.h>
-
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
 
 #include "../common/run_command.h"
+#include "../common/scratch.h"
 
 namespace fs = std::filesystem;
 
@@ -19,7 +18,7 @@ class PlanCli : public ::testing::Test {
   static void TearDownTestSuite() { fs::remove_all(dir_); }
   static void SetUpTestSuite() {
     // One folder per process: ctest runs each test of this suite as its own process, in parallel.
-    dir_ = fs::path(::testing::TempDir()) / ("plan_cli_" + std::to_string(::getpid()));
+    dir_ = fs::path(prix::test_support::scratch_path("plan_cli"));
     fs::remove_all(dir_);
     fs::create_directories(dir_);
     const std::string bin = PRIX_BINARY;
