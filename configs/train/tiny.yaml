@@ -66,3 +66,6 @@ data:
   num_workers: 2
   prefetch_batches: 1
   feature_cache: ""
+  # Class-balanced sampling by command (left, straight, right, unknown); [2, 1, 2, 1] fixed the
+  # turns at seed 4 but lost 1-4 PDMS overall at seeds 1, 2, 4 (docs/training.md): off.
+  command_repeats: [1, 1, 1, 1]

@@ -25,6 +25,22 @@ SceneDataset::SceneDataset(scene::SceneSourcePtr source, std::string split, Feat
   if (!with_camera_) memo_.resize(tokens_.size());
 }
 
+void SceneDataset::repeat_by_command(const std::vector<int>& repeats) {
+  if (repeats.size() != 4) throw Error("command_repeats: expected 4 values (left, straight, right, unknown), got " + std::to_string(repeats.size()));
+  for (int r : repeats)
+    if (r < 0 || r > 100) throw Error("command_repeats: values must be in [0, 100], got " + std::to_string(r));
+  std::vector<std::string> out;
+  for (const auto& tok : tokens_) {
+    const int cmd = static_cast<int>(source_->load(tok, false).command);
+    out.insert(out.end(), static_cast<size_t>(repeats.at(static_cast<size_t>(cmd))), tok);
+  }
+  if (out.empty()) throw Error(source_->name() + ": split '" + split_ + "': command_repeats leaves no scenes");
+  tokens_ = std::move(out);
+  // The in-memory samples are per position: a repeated scene is built once per copy (a few
+  // hundred bytes each without cameras).
+  if (!with_camera_) memo_.assign(tokens_.size(), nullptr);
+}
+
 std::string SceneDataset::fingerprint() const {
   std::ostringstream o;
   // The source is part of the key: two datasets may share token names but not features.

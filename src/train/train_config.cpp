@@ -91,6 +91,16 @@ TrainConfig TrainConfig::from_reader(ConfigReader& r) {
     d.get("num_workers", c.data.num_workers, 0, 256);
     d.get("prefetch_batches", c.data.prefetch_batches, 0, 1);  // the loader prefetches at most the next batch
     d.get("feature_cache", c.data.feature_cache);
+    d.get("command_repeats", c.data.command_repeats);
+    if (c.data.command_repeats.size() != 4)
+      throw ConfigError(d.source(), d.field("command_repeats"), "expected 4 values (left, straight, right, unknown), got " +
+                                                                  std::to_string(c.data.command_repeats.size()));
+    int kept = 0;
+    for (int v : c.data.command_repeats) {
+      if (v < 0 || v > 100) throw ConfigError(d.source(), d.field("command_repeats"), "values must be in [0, 100], got " + std::to_string(v));
+      kept += v;
+    }
+    if (kept == 0) throw ConfigError(d.source(), d.field("command_repeats"), "all zero: no scene would be trained on");
     d.finish();
   }
   r.finish();
@@ -162,6 +172,7 @@ std::string TrainConfig::to_yaml() const {
   e << YAML::Key << "num_workers" << YAML::Value << data.num_workers;
   e << YAML::Key << "prefetch_batches" << YAML::Value << data.prefetch_batches;
   e << YAML::Key << "feature_cache" << YAML::Value << data.feature_cache;
+  e << YAML::Key << "command_repeats" << YAML::Value << YAML::Flow << data.command_repeats;
   e << YAML::EndMap;
   e << YAML::EndMap;
   return std::string(e.c_str()) + "\n";

@@ -147,6 +147,16 @@ TrainRunResult run_training(const TrainRunOptions& opt) {
   auto spec = infer::feature_spec_for(mcfg);
   const auto source = data::open_scene_source(opt.data);
   data::SceneDataset train_ds(source, opt.train_split, spec, with_camera, tcfg.data.feature_cache);
+  if (tcfg.data.command_repeats != std::vector<int>{1, 1, 1, 1}) {
+    const size_t scenes = train_ds.size();
+    train_ds.repeat_by_command(tcfg.data.command_repeats);
+    if (dist->is_main()) {
+      const auto& r = tcfg.data.command_repeats;
+      log_info("training split '" + opt.train_split + "': " + std::to_string(scenes) + " scenes, " + std::to_string(train_ds.size()) +
+               " per epoch (command_repeats left " + std::to_string(r[0]) + ", straight " + std::to_string(r[1]) + ", right " +
+               std::to_string(r[2]) + ", unknown " + std::to_string(r[3]) + ")");
+    }
+  }
   {
     // An incomplete split would fail mid-epoch, after checkpoints: refuse it now.
     int missing = 0;

@@ -77,3 +77,35 @@ TEST(SceneDataset, CameraSamplesAreNotKeptInMemory) {
   fs::remove_all(dir / "scenes");
   EXPECT_THROW(ds.get(0), std::exception);  // rebuilt from the scene every time (or a disk cache)
 }
+
+// Class-balanced sampling: every scene appears repeats[command] times, in the split's order; the
+// oracle is each scene's command read on its own from the source.
+TEST(SceneDataset, RepeatByCommandRepeatsEachSceneByItsOwnCommand) {
+  const fs::path dir = small_world("repeat_world");
+  auto source = data::open_scene_source(dir.string());
+  data::FeatureSpec spec;
+  data::SceneDataset ds(source, "train", spec, false);
+  const auto before = ds.tokens();
+  const std::vector<int> repeats = {3, 1, 2, 0};
+  std::vector<std::string> expected;
+  for (const auto& t : before) {
+    const int cmd = static_cast<int>(source->load(t, false).command);
+    for (int k = 0; k < repeats[static_cast<size_t>(cmd)]; ++k) expected.push_back(t);
+  }
+  ASSERT_FALSE(expected.empty());
+  ds.repeat_by_command(repeats);
+  EXPECT_EQ(ds.tokens(), expected);
+  EXPECT_EQ(ds.size(), expected.size());
+  // A repeated position builds the same sample as the scene's first copy.
+  for (size_t i = 1; i < ds.size(); ++i)
+    if (ds.token(i) == ds.token(i - 1)) {
+      expect_same(ds.get(i), ds.get(i - 1));
+      break;
+    }
+  data::SceneDataset bad(source, "train", spec, false);
+  EXPECT_THROW(bad.repeat_by_command({1, 1, 1}), prix::Error);
+  EXPECT_THROW(bad.repeat_by_command({1, -1, 1, 1}), prix::Error);
+  EXPECT_THROW(bad.repeat_by_command({0, 0, 0, 0}), prix::Error);
+  EXPECT_EQ(bad.tokens(), before);  // a refused call changes nothing
+  fs::remove_all(dir);
+}

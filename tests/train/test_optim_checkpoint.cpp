@@ -341,3 +341,19 @@ TEST(TrainConfig, PresetsLoadAndUnknownKeysFail) {
   EXPECT_THROW(TrainConfig::from_string("optimizer: {lr_mults: {\"head.\": -1}}\n"), prix::ConfigError);
   EXPECT_THROW(TrainConfig::from_string("optimizer: {lr_mults: [1, 2]}\n"), prix::ConfigError);
 }
+
+TEST(TrainConfig, CommandRepeatsDefaultToTheSplitAsItIsAndAreChecked) {
+  EXPECT_EQ(TrainConfig::from_string("epochs: 30\n").data.command_repeats, (std::vector<int>{1, 1, 1, 1}));
+  const auto c = TrainConfig::from_string("data: {command_repeats: [2, 1, 3, 0]}\n");
+  EXPECT_EQ(c.data.command_repeats, (std::vector<int>{2, 1, 3, 0}));
+  EXPECT_EQ(TrainConfig::from_string(c.to_yaml()).data.command_repeats, c.data.command_repeats);
+  // Each bad value is refused for itself: the error names the key.
+  for (const char* bad : {"[2, 1, 2]", "[2, -1, 2, 1]", "[0, 0, 0, 0]", "[1, 1, 1, 101]", "2"}) {
+    try {
+      TrainConfig::from_string(std::string("data: {command_repeats: ") + bad + "}\n");
+      ADD_FAILURE() << "accepted command_repeats " << bad;
+    } catch (const prix::ConfigError& e) {
+      EXPECT_NE(std::string(e.what()).find("command_repeats"), std::string::npos) << bad << ": " << e.what();
+    }
+  }
+}

@@ -10,10 +10,12 @@
 //               milestones: [..], gamma}
 //   loss:      {trajectory_weight, agent_class_weight, agent_box_weight, bev_semantic_weight,
 //               trajectory_cls_weight, trajectory_reg_weight, focal_gamma, focal_alpha}
-//   data:      {num_workers, prefetch_batches, feature_cache (path or "")}
+//   data:      {num_workers, prefetch_batches, feature_cache (path or ""),
+//               command_repeats: [left, straight, right, unknown]}
 #pragma once
 #include <cstdint>
 #include <string>
+#include <vector>
 
 #include "prix/core/config.h"
 #include "prix/train/losses.h"
@@ -25,6 +27,10 @@ struct DataLoaderConfig {
   int num_workers = 2;
   int prefetch_batches = 1;  // 0 = build each batch when needed, 1 = the next one in the background
   std::string feature_cache;  // "" = no cache
+  // Times each training scene is seen per epoch, by its driving command (left, straight, right,
+  // unknown): class-balanced sampling (SceneDataset::repeat_by_command). [1, 1, 1, 1] = the
+  // split as it is (the official training).
+  std::vector<int> command_repeats = {1, 1, 1, 1};
 };
 
 struct TrainConfig {
