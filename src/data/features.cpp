@@ -215,4 +215,14 @@ std::vector<uint8_t> bev_semantic_map(const scene::Scene& s, const FeatureSpec& 
   return std::vector<uint8_t>(out.data, out.data + out.total());
 }
 
+std::string command_repeats_problem(const std::vector<int>& repeats) {
+  if (repeats.size() != 4) return "expected 4 values (left, straight, right, unknown), got " + std::to_string(repeats.size());
+  int kept = 0;
+  for (int v : repeats) {
+    if (v < 0 || v > 100) return "values must be in [0, 100], got " + std::to_string(v);
+    kept += v;
+  }
+  return kept == 0 ? "all zero: no scene would be trained on" : "";
+}
+
 }  // namespace prix::data

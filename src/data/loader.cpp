@@ -26,9 +26,8 @@ SceneDataset::SceneDataset(scene::SceneSourcePtr source, std::string split, Feat
 }
 
 void SceneDataset::repeat_by_command(const std::vector<int>& repeats) {
-  if (repeats.size() != 4) throw Error("command_repeats: expected 4 values (left, straight, right, unknown), got " + std::to_string(repeats.size()));
-  for (int r : repeats)
-    if (r < 0 || r > 100) throw Error("command_repeats: values must be in [0, 100], got " + std::to_string(r));
+  const std::string problem = command_repeats_problem(repeats);
+  if (!problem.empty()) throw Error("command_repeats: " + problem);
   std::vector<std::string> out;
   for (const auto& tok : tokens_) {
     const int cmd = static_cast<int>(source_->load(tok, false).command);

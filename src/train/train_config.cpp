@@ -4,6 +4,8 @@
 
 #include <limits>
 
+#include "prix/data/features.h"
+
 namespace prix::train {
 
 TrainConfig TrainConfig::from_reader(ConfigReader& r) {
@@ -92,15 +94,8 @@ TrainConfig TrainConfig::from_reader(ConfigReader& r) {
     d.get("prefetch_batches", c.data.prefetch_batches, 0, 1);  // the loader prefetches at most the next batch
     d.get("feature_cache", c.data.feature_cache);
     d.get("command_repeats", c.data.command_repeats);
-    if (c.data.command_repeats.size() != 4)
-      throw ConfigError(d.source(), d.field("command_repeats"), "expected 4 values (left, straight, right, unknown), got " +
-                                                                  std::to_string(c.data.command_repeats.size()));
-    int kept = 0;
-    for (int v : c.data.command_repeats) {
-      if (v < 0 || v > 100) throw ConfigError(d.source(), d.field("command_repeats"), "values must be in [0, 100], got " + std::to_string(v));
-      kept += v;
-    }
-    if (kept == 0) throw ConfigError(d.source(), d.field("command_repeats"), "all zero: no scene would be trained on");
+    const std::string problem = data::command_repeats_problem(c.data.command_repeats);
+    if (!problem.empty()) throw ConfigError(d.source(), d.field("command_repeats"), problem);
     d.finish();
   }
   r.finish();

@@ -4,6 +4,7 @@
 #pragma once
 #include <array>
 #include <cstdint>
+#include <string>
 #include <vector>
 
 #include "prix/scene/scene.h"
@@ -34,6 +35,11 @@ std::vector<float> camera_feature(const scene::Scene& s, const FeatureSpec& spec
 
 // driving_command one-hot (left, straight, right, unknown) ++ (vx, vy) ++ (ax, ay), ego frame.
 std::array<float, 8> status_feature(const scene::Scene& s);
+
+// Class-balanced sampling by driving command (train config data.command_repeats,
+// SceneDataset::repeat_by_command): "" when `repeats` is 4 values (left, straight, right,
+// unknown) in [0, 100], not all 0; else what is wrong with it.
+std::string command_repeats_problem(const std::vector<int>& repeats);
 
 // num_poses x (x, y, heading) future rear-axle poses relative to the current one.
 std::vector<float> trajectory_target(const scene::Scene& s, int num_poses);

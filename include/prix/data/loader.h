@@ -49,7 +49,7 @@ class SceneDataset {
   // Class-balanced sampling by driving command: each scene appears repeats[command] times in
   // tokens() (left, straight, right, unknown: NAVSIM's one-hot order), so an epoch sees the rare
   // turning commands more often. Reads every scene once without images. Throws prix::Error when
-  // repeats is not 4 values in [0, 100] or nothing would be left.
+  // command_repeats_problem(repeats) names a problem or nothing would be left.
   void repeat_by_command(const std::vector<int>& repeats);
   size_t cache_hits() const { return hits_; }
   size_t cache_builds() const { return builds_; }
