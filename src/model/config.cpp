@@ -75,6 +75,7 @@ ModelConfig model_config_from_yaml(const std::string& yaml, const std::string& s
   r.get("diff_heads", c.diff_heads, 1, 64);
   r.get("diff_ffn", c.diff_ffn, 8, 16384);
   r.get("diff_dropout", c.diff_dropout, 0.0, 0.9);
+  r.get("planner_grid_range_m", c.planner_grid_range_m, 1.0, 1000.0);
   r.get("agent_mlp_hidden", c.agent_mlp_hidden, 8, 16384);
   r.finish();
   c.validate(source);
@@ -119,6 +120,7 @@ std::string ModelConfig::to_yaml() const {
     << "\nnum_anchors: " << num_anchors << "\ndiff_layers: " << diff_layers << "\ndiff_heads: " << diff_heads
     << "\ndiff_ffn: " << diff_ffn << "\ndiff_dropout: " << exact_double(diff_dropout) << "\nagent_mlp_hidden: " << agent_mlp_hidden
     << "\n";
+  if (planner_grid_range_m != 32.0) o << "planner_grid_range_m: " << exact_double(planner_grid_range_m) << "\n";
   if (!status_scale.empty()) {
     o << "status_scale: [";
     for (size_t i = 0; i < status_scale.size(); ++i) o << (i ? ", " : "") << exact_double(status_scale[i]);

@@ -22,6 +22,7 @@ TrainConfig TrainConfig::from_reader(ConfigReader& r) {
   r.get("sync_batchnorm", c.sync_batchnorm);
   r.get("per_sample_rng", c.per_sample_rng);
   r.get("diffusion_t_max", c.diffusion_t_max, 1, 1000);
+  r.get("diffusion_noise_scale", c.diffusion_noise_scale, 0.0, 10.0);
   r.get("anchors", c.anchors);
   r.get("encoder_weights", c.encoder_weights);
   {
@@ -96,6 +97,7 @@ TrainConfig TrainConfig::from_reader(ConfigReader& r) {
     d.get("command_repeats", c.data.command_repeats);
     const std::string problem = data::command_repeats_problem(c.data.command_repeats);
     if (!problem.empty()) throw ConfigError(d.source(), d.field("command_repeats"), problem);
+    d.get("mirror_probability", c.data.mirror_probability, 0.0, 1.0);
     d.finish();
   }
   r.finish();
@@ -127,6 +129,7 @@ std::string TrainConfig::to_yaml() const {
   e << YAML::Key << "sync_batchnorm" << YAML::Value << sync_batchnorm;
   e << YAML::Key << "per_sample_rng" << YAML::Value << per_sample_rng;
   e << YAML::Key << "diffusion_t_max" << YAML::Value << diffusion_t_max;
+  e << YAML::Key << "diffusion_noise_scale" << YAML::Value << diffusion_noise_scale;
   e << YAML::Key << "anchors" << YAML::Value << anchors;
   e << YAML::Key << "encoder_weights" << YAML::Value << encoder_weights;
   e << YAML::Key << "optimizer" << YAML::Value << YAML::BeginMap;
@@ -168,6 +171,7 @@ std::string TrainConfig::to_yaml() const {
   e << YAML::Key << "prefetch_batches" << YAML::Value << data.prefetch_batches;
   e << YAML::Key << "feature_cache" << YAML::Value << data.feature_cache;
   e << YAML::Key << "command_repeats" << YAML::Value << YAML::Flow << data.command_repeats;
+  e << YAML::Key << "mirror_probability" << YAML::Value << data.mirror_probability;
   e << YAML::EndMap;
   e << YAML::EndMap;
   return std::string(e.c_str()) + "\n";

@@ -11,6 +11,7 @@
 #include "prix/core/error.h"
 #include "prix/core/log.h"
 #include "prix/data/loader.h"
+#include "prix/data/mirror.h"
 #include "prix/core/run_lock.h"
 #include "prix/data/source_spec.h"
 #include "prix/eval/runner.h"
@@ -214,10 +215,20 @@ TrainRunResult run_training(const TrainRunOptions& opt) {
   if (tcfg.mixed_precision && dist->is_main()) log_info("mixed precision: autocast bf16 for the forward");
   hooks.compute = [&](const std::vector<size_t>& idx) {
     auto b = loader.get(idx);
+    if (tcfg.data.mirror_probability > 0) {
+      // Drawn per sample (inside the per-sample RNG scope): the same mirrors at any world size.
+      constexpr int64_t kLevels = 1 << 20;
+      auto u = torchutil::randint(kLevels, {(int64_t)idx.size()}, torch::kLong);
+      data::mirror_samples(b, u < (int64_t)std::llround(tcfg.data.mirror_probability * kLevels));
+    }
     m->train();
     model::ForwardOptions fo;
     if (tcfg.diffusion_t_max != 50 && m->uses_diffusion_timesteps())
       fo.timesteps = torchutil::randint(tcfg.diffusion_t_max, {(int64_t)idx.size()}, torch::kLong);
+    if (tcfg.diffusion_noise_scale != 1.0 && m->uses_diffusion_timesteps()) {
+      const auto a = m->anchors();  // [K, T, 2]
+      fo.noise_tensor = torchutil::randn({(int64_t)idx.size(), a.size(0), a.size(1), 2}, torch::kFloat) * tcfg.diffusion_noise_scale;
+    }
     model::PrixOutputs out;
     {
       AutocastScope amp(b.camera.device(), precision);

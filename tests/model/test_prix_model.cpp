@@ -294,6 +294,38 @@ TEST(StatusScale, ConfigRoundTripAndBadValues) {
   EXPECT_THROW(model_config_from_yaml(base + "status_scale: fast\n", "t"), ConfigError);
 }
 
+// planner_grid_range_m: a point (x, y) at range R samples the grid where (x, y) * 32 / R does at
+// the official 32 m; outside the range it samples zeros (the layer passes its input through).
+TEST(PlannerGridRange, PointsMapOntoTheGridByTheRange) {
+  torch::manual_seed(3);
+  GridSampleCrossBEVAttention wide(8, 4, 0.0, 64.0), official(8, 4, 0.0);
+  EXPECT_EQ(official->range_m, 32.0);
+  {
+    torch::NoGradGuard g;
+    auto src = wide->named_parameters();
+    for (auto& p : official->named_parameters()) p.value().copy_(src[p.key()]);
+    wide->attention_weights->weight.normal_();  // non-uniform point weights
+    official->attention_weights->weight.copy_(wide->attention_weights->weight);
+  }
+  auto f = torch::randn({1, 3, 8}), value = torch::randn({1, 8, 6, 6});
+  auto pts = torch::randn({1, 3, 4, 2}) * 20;
+  torch::NoGradGuard g;
+  EXPECT_TRUE(torch::allclose(wide(f, pts, value), official(f, pts / 2, value), 1e-5, 1e-6));
+  auto far = torch::full({1, 3, 4, 2}, 0.0);
+  far.select(-1, 0).fill_(50.0);  // 50 m ahead: inside 64 m, outside 32 m
+  EXPECT_TRUE(torch::equal(official(f, far, value), f));
+  EXPECT_GT((wide(f, far, value) - f).abs().max().item<float>(), 1e-3f);
+  // Config: written only when not the official 32, read back, range-checked.
+  ModelConfig c = preset("prix-tiny");
+  EXPECT_EQ(c.to_yaml().find("planner_grid_range_m"), std::string::npos);
+  c.planner_grid_range_m = 64;
+  EXPECT_EQ(model_config_from_yaml(c.to_yaml(), "round trip").planner_grid_range_m, 64.0);
+  PrixModel m(c);
+  for (auto& l : *m->head_as<DiffusionTrajectoryHeadImpl>().diff_layers)
+    EXPECT_EQ(l->as<DiffDecoderLayerImpl>()->cross_bev_attention->range_m, 64.0);
+  EXPECT_THROW(model_config_from_yaml(preset("prix").to_yaml() + "planner_grid_range_m: 0\n", "t"), ConfigError);
+}
+
 TEST(Training, EveryTrainableParameterReceivesAGradient) {
   PrixModel m(preset("prix"));
   m->train();

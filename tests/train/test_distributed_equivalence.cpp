@@ -52,8 +52,12 @@ void replace_line(std::string& s, const std::string& key, const std::string& to)
 
 // tiny.yaml with the given per-process batch, 2 steps per epoch, a loss row every step, no
 // validation, the smooth update above; sync_batchnorm as given.
-std::string recipe(const std::string& dir, int batch, bool sync_bn) {
+std::string recipe(const std::string& dir, int batch, bool sync_bn, const std::string& extra = "") {
   std::string y = read_text(std::string(PRIX_SOURCE_DIR) + "/configs/train/tiny.yaml");
+  if (!extra.empty()) {  // mirrored samples and scaled training noise (data.mirror_probability, diffusion_noise_scale)
+    replace_line(y, "data:", "data:\n  mirror_probability: 0.5");
+    replace_line(y, "diffusion_t_max:", "diffusion_t_max: 11\ndiffusion_noise_scale: 0.5");
+  }
   replace_line(y, "batch_size:", "batch_size: " + std::to_string(batch));
   replace_line(y, "val_every_epochs:", "val_every_epochs: 0");
   replace_line(y, "max_steps_per_epoch:", "max_steps_per_epoch: 2");
@@ -61,7 +65,7 @@ std::string recipe(const std::string& dir, int batch, bool sync_bn) {
   replace_line(y, "  eps:", "  eps: 1.0");
   replace_line(y, "log_every_steps:", "log_every_steps: 1");
   replace_line(y, "sync_batchnorm:", std::string("sync_batchnorm: ") + (sync_bn ? "true" : "false"));
-  const std::string p = dir + "/recipe_b" + std::to_string(batch) + (sync_bn ? "_sync" : "") + ".yaml";
+  const std::string p = dir + "/recipe_b" + std::to_string(batch) + (sync_bn ? "_sync" : "") + extra + ".yaml";
   fs::create_directories(dir);
   std::ofstream(p) << y;
   return p;
@@ -192,6 +196,30 @@ TEST(DistributedEquivalence, TwoRanksOfHalfBatchTrainAsOneProcess) {
             << " (" << ds.where << "), without " << dp.max_abs << " (" << dp.where << "); losses";
   for (size_t i = 0; i < l1.size(); ++i) std::cout << " " << l1[i] << "/" << ls[i] << "/" << lp[i];
   std::cout << "\n";
+}
+
+// The mirror augmentation and the training noise's scale are drawn per sample too: 2 ranks x 4
+// with SyncBN still train as 1 process x 8, and both change the training (other losses than the
+// recipe without them).
+TEST(DistributedEquivalence, MirrorsAndScaledNoiseAreTheSameAtAnyWorldSize) {
+  const std::string dir = std::string(PRIX_BUILD_DIR) + "/test-dist-equiv-mirror";
+  fs::remove_all(dir);
+  const std::string plain = dir + "/single_plain", single = dir + "/single", synced = dir + "/two_sync";
+  for (auto [r, out] : {std::pair{recipe(dir, 8, false), plain}, std::pair{recipe(dir, 8, false, "_mirror"), single}}) {
+    auto res = run_command(train_cmd(r, out));
+    ASSERT_EQ(res.code, 0) << res.out;
+  }
+  ASSERT_NE(read_text(single + "/train_config.yaml").find("mirror_probability: 0.5"), std::string::npos);
+  run_two_ranks(train_cmd(recipe(dir, 4, true, "_mirror"), synced), free_port() + 2, dir + "/logs_sync");
+  if (HasFatalFailure()) return;
+  const auto lp = losses(plain), l1 = losses(single), ls = losses(synced);
+  ASSERT_EQ(l1.size(), 4u);
+  ASSERT_EQ(ls.size(), 4u);
+  ASSERT_EQ(lp.size(), 4u);
+  for (size_t i = 0; i < l1.size(); ++i) EXPECT_NEAR(ls[i], l1[i], 2e-5 * std::abs(l1[i])) << "step " << i + 1;
+  EXPECT_GT(std::abs(lp[0] - l1[0]), 1e-3 * std::abs(lp[0]));
+  const Diff moved = compare(weights(single), weights(plain));
+  EXPECT_GT(moved.max_abs, 1e-4);
 }
 
 }  // namespace

@@ -357,3 +357,27 @@ TEST(TrainConfig, CommandRepeatsDefaultToTheSplitAsItIsAndAreChecked) {
     }
   }
 }
+
+// The two augmentation / noise options of the CPU recipes: official values by default, read back
+// from the effective config, out-of-range values refused by name.
+TEST(TrainConfig, MirrorProbabilityAndDiffusionNoiseScaleDefaultToTheOfficialTraining) {
+  const auto d = TrainConfig::from_string("epochs: 30\n");
+  EXPECT_EQ(d.data.mirror_probability, 0.0);
+  EXPECT_EQ(d.diffusion_noise_scale, 1.0);
+  const auto c = TrainConfig::from_string("diffusion_noise_scale: 0.25\ndata: {mirror_probability: 0.5}\n");
+  EXPECT_EQ(c.data.mirror_probability, 0.5);
+  EXPECT_EQ(c.diffusion_noise_scale, 0.25);
+  const auto r = TrainConfig::from_string(c.to_yaml());
+  EXPECT_EQ(r.data.mirror_probability, 0.5);
+  EXPECT_EQ(r.diffusion_noise_scale, 0.25);
+  for (const char* bad : {"data: {mirror_probability: 1.5}\n", "data: {mirror_probability: -0.1}\n", "diffusion_noise_scale: -1\n",
+                          "diffusion_noise_scale: .nan\n"}) {
+    try {
+      TrainConfig::from_string(bad);
+      ADD_FAILURE() << "accepted " << bad;
+    } catch (const prix::ConfigError& e) {
+      const std::string key = std::string(bad).find("mirror") != std::string::npos ? "mirror_probability" : "diffusion_noise_scale";
+      EXPECT_NE(std::string(e.what()).find(key), std::string::npos) << bad << ": " << e.what();
+    }
+  }
+}

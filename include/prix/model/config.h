@@ -52,6 +52,11 @@ struct ModelConfig {
   int diff_ffn = 1024;
   double diff_dropout = 0.1;
   int agent_mlp_hidden = 1024;
+  // Half size (m) of the square that the head's cross_bev_attention maps onto the planner grid
+  // (u = y / range, v = x / range; points outside sample zeros). Official 32, where a 4 s plan at
+  // 12 m/s leaves the grid after ~2.7 s. PRIX's grid is learned, not a BEV raster, so any range
+  // is a valid layout; a CPU-budget option (prix-tiny.yaml).
+  double planner_grid_range_m = 32.0;
 
   int tokens_h() const;  // C5 height = image_h / 32
   int tokens_w() const;

@@ -23,12 +23,13 @@ namespace prix::model {
 // Deformable-style single-head point sampler on G.
 class GridSampleCrossBEVAttentionImpl : public torch::nn::Module {
  public:
-  GridSampleCrossBEVAttentionImpl(int64_t dim, int64_t num_points, double dropout);
+  GridSampleCrossBEVAttentionImpl(int64_t dim, int64_t num_points, double dropout, double range_m = 32.0);
   // f [B,K,E], points [B,K,T,2] metres (x fwd, y left), value = value_proj(G) [B,E,gh,gw]
   torch::Tensor forward(const torch::Tensor& f, const torch::Tensor& points, const torch::Tensor& value);
   torch::nn::Linear attention_weights{nullptr}, output_proj{nullptr};
   Dropout dropout{nullptr};
   torch::nn::Sequential value_proj{nullptr};
+  double range_m = 32.0;  // ModelConfig::planner_grid_range_m
 };
 TORCH_MODULE(GridSampleCrossBEVAttention);
 

@@ -31,6 +31,9 @@ struct DataLoaderConfig {
   // unknown): class-balanced sampling (SceneDataset::repeat_by_command). [1, 1, 1, 1] = the
   // split as it is (the official training).
   std::vector<int> command_repeats = {1, 1, 1, 1};
+  // Probability that a training sample is seen in a left-right mirror (data/mirror.h): an
+  // augmentation the official training does not use (0 = off).
+  double mirror_probability = 0.0;
 };
 
 struct TrainConfig {
@@ -53,6 +56,10 @@ struct TrainConfig {
   // Diffusion training noise level: t ~ U{0, ..., diffusion_t_max - 1}. The official head
   // truncates at 50; a smaller value trains on less noisy anchors (a CPU-budget option).
   int diffusion_t_max = 50;
+  // Multiplies the Gaussian noise the training forward adds to the anchors (official 1). The
+  // timestep label t keeps its range; 0 trains on clean anchors, as inference (NoiseMode::Zero)
+  // starts from them. A CPU-budget option.
+  double diffusion_noise_scale = 1.0;
   std::string anchors;           // anchors.safetensors for plan_anchor ("" = keep the model's)
   // ImageNet ResNet (timm model.safetensors / torchvision resnet*.pth) for _backbone.encoder
   // before the first step, as the official training starts ("" = random init).
