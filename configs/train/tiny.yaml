@@ -19,12 +19,13 @@
 #    and prix-tiny planned the same path for "left" and "right" (docs/training.md). With the
 #    multiplier it follows the command. (prix-tiny.yaml's status_scale does the same for the
 #    lateral acceleration, which the multiplier alone did not reach.)
-#  * 15 epochs: the demo must finish in 15 minutes on a machine 1.7x slower than the 2-core dev
+#  * 18 epochs: the demo must finish in 15 minutes on a machine 1.7x slower than the 2-core dev
 #    box, i.e. in ~8.8 min here. The demo trains on 2 processes x 4 (the global batch stays 8;
-#    `prix demo --procs`), ~35 samples/s, 21-25 s per epoch of the curated world's ~790 training
-#    scenes. On the curated benchmark (seed 0) 10 epochs on one process scored 75.5 PDMS,
-#    15 epochs on two 78.0, 20 epochs 78.9 (docs/training.md, "The demo in budget").
-epochs: 15
+#    `prix demo --procs`), 35-58 samples/s depending on the day, 14-24 s per epoch of the curated
+#    world's ~825 training scenes. Margin over the blind MLP at demo seeds 0-4: 15 epochs
+#    +15.3 / +11.0 / +11.5 / +12.6 / +9.1, 18 epochs +14.6 / +13.0 / +11.5 / +12.5 / +10.4
+#    (docs/training.md, "Eighteen epochs").
+epochs: 18
 batch_size: 8
 seed: 0
 val_every_epochs: 5
