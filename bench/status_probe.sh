@@ -2,7 +2,8 @@
 # Does the camera planner use the ego speed, and does it refine its anchors? After a `prix demo`
 # run, for every test scene of the given kinds:
 #  1. plans prix-tiny and the ego-status MLP on the scene's own three images with the scene's
-#     status but the speed replaced by each of SPEEDS (`prix plan --images ... --status ...`), and
+#     status but the speed replaced by each of SPEEDS (one `prix plan --images ... --status ...` with
+#     every speed's status, planned as one batch), and
 #     reports how far the 4 s point moves forward between the slowest and the fastest status
 #     (a planner that reads the speed moves it by tens of metres; one that ignores it, by ~0);
 #  2. plans the scene as scored (`prix plan --data --scene`) and reports the mean distance (ADE
@@ -10,8 +11,8 @@
 #     to its nearest anchor (a plan much closer to an anchor than the expert is: the regression
 #     barely refines the chosen mode).
 # Usage: bench/status_probe.sh [DEMO_DIR] [BUILD_DIR] [KINDS] [SPEEDS]
-#        (default runs/demo, build, "turn_left,turn_right,lane_follow", "1 4 7 10"; ~14 min on the
-#        2-core box for the ~90 such scenes of the default demo: 9 plans per scene)
+#        (default runs/demo, build, "turn_left,turn_right,lane_follow", "1 4 7 10"; three `prix plan`
+#        runs per scene, ~90 such scenes in the default demo)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 DEMO=${1:-runs/demo}; BUILD=${2:-build}; KINDS=${3:-turn_left,turn_right,lane_follow}; SPEEDS=${4:-1 4 7 10}
@@ -27,7 +28,9 @@ kinds, speeds = kinds.split(","), [float(v) for v in speeds.split()]
 
 def plan(args, path):
     subprocess.run([prix, "plan", "--out", path, "--threads", "2"] + args, check=True, capture_output=True)
-    return [(p["x"], p["y"]) for p in json.load(open(path))["poses"]]
+    j = json.load(open(path))
+    xy = lambda poses: [(p["x"], p["y"]) for p in poses]
+    return [xy(e["poses"]) for e in j["plans"]] if "plans" in j else xy(j["poses"])
 
 def anchors():
     b = open(anchors_path, "rb").read(); n = struct.unpack("<Q", b[:8])[0]; h = json.loads(b[8:8 + n])
@@ -50,8 +53,9 @@ for i, tok in enumerate(tokens):
     cams = [f"{world}/scenes/{tok}/{n}.jpg" for n in ("cam_l0", "cam_f0", "cam_r0")]
     ax, ay = ego[c]["a"]
     for name, weights in (("prix-tiny", ck), ("ego-status-mlp", mlp)):
-        far = [plan(["--checkpoint", weights, "--images", *cams, "--status", f"{sc['command']} {v} 0 {ax} {ay}"], f"{out}/p.json")[-1][0]
-               for v in speeds]
+        plans = plan(["--checkpoint", weights, "--images", *cams, "--status"] + [f"{sc['command']} {v} 0 {ax} {ay}" for v in speeds],
+                     f"{out}/p.json")
+        far = [p[-1][0] for p in (plans if len(speeds) > 1 else [plans])]
         stats[sc["scenario"]][name + " speed"].append(far[-1] - far[0])
     p = plan(["--checkpoint", ck, "--data", "world:" + world, "--scene", tok], f"{out}/p.json")
     stats[sc["scenario"]]["plan->anchor"].append(min(ade(p, a) for a in A))

@@ -1,5 +1,6 @@
 // `prix plan`: one frame in (three camera images + ego status, or a scene of any source), one
-// trajectory out.
+// trajectory out; or the same three images with several statuses, planned as one batch (a probe
+// of what the planner reads from the status: bench/status_probe.sh).
 #include <cmath>
 #include <cstdio>
 #include <nlohmann/json.hpp>
@@ -24,8 +25,8 @@
 
 namespace {
 struct Opts {
-  std::string checkpoint, model, status, out, picture, noise = "zero", data, scene;
-  std::vector<std::string> images;
+  std::string checkpoint, model, out, picture, noise = "zero", data, scene;
+  std::vector<std::string> images, statuses;
   int threads = 0;
   int denoising_steps = 2;
   uint64_t seed = 0;
@@ -69,7 +70,9 @@ prix::app::Verb v("plan", prix::app::tensor_verb_help("plan"), [](CLI::App& sub)
   sub.add_option("--checkpoint", o->checkpoint, "weights or checkpoint .safetensors (with model_config metadata)")->required();
   sub.add_option("--model", o->model, "model config, if the checkpoint carries none");
   sub.add_option("--images", o->images, "cam_l0 cam_f0 cam_r0 images (with --status)")->expected(3);
-  sub.add_option("--status", o->status, "\"cmd vx vy ax ay\": command 0-3, velocity and acceleration in the ego frame");
+  sub.add_option("--status", o->statuses,
+                 "\"cmd vx vy ax ay\": command 0-3, velocity and acceleration in the ego frame; give several "
+                 "(--status \"...\" \"...\") to plan the same images with each, as one batch: --out then lists \"plans\"");
   sub.add_option("--data", o->data,
                  "instead of --images/--status: a scene source (world:DIR, a dataset folder, navsim:..., nuscenes:...) ...");
   sub.add_option("--scene", o->scene, "... and the token of the scene to plan (its cameras and ego status, as eval and training build them)");
@@ -84,12 +87,13 @@ prix::app::Verb v("plan", prix::app::tensor_verb_help("plan"), [](CLI::App& sub)
   return std::function<int()>([o]() -> int {
     using namespace prix;
     const bool from_scene = !o->data.empty() || !o->scene.empty();
-    if (from_scene && (!o->images.empty() || !o->status.empty()))
+    if (from_scene && (!o->images.empty() || !o->statuses.empty()))
       throw Error("give either --images and --status, or --data and --scene");
     if (from_scene && (o->data.empty() || o->scene.empty())) throw Error("--data and --scene go together");
-    if (!from_scene && (o->images.empty() || o->status.empty()))
+    if (!from_scene && (o->images.empty() || o->statuses.empty()))
       throw Error("give --images CAM_L0 CAM_F0 CAM_R0 and --status \"cmd vx vy ax ay\", or --data SPEC and --scene TOKEN");
-    std::vector<double> st;
+    if (o->statuses.size() > 1 && !o->picture.empty()) throw Error("--picture draws one plan: give one --status");
+    std::vector<std::vector<double>> sts;  // one "cmd vx vy ax ay" per plan
     scene::Scene s;
     std::string source_name;
     if (from_scene) {
@@ -98,7 +102,7 @@ prix::app::Verb v("plan", prix::app::tensor_verb_help("plan"), [](CLI::App& sub)
       if (!source->has(o->scene)) throw Error("plan: " + source_name + " has no scene '" + o->scene + "'");
       s = source->load(o->scene, true);
     } else {
-      st = parse_status(o->status);
+      for (auto& t : o->statuses) sts.push_back(parse_status(t));
       s.token = "plan";
       const char* names[3] = {"cam_l0", "cam_f0", "cam_r0"};
       for (int i = 0; i < 3; ++i) s.cameras.push_back(load_view(o->images[i], names[i]));
@@ -124,13 +128,16 @@ prix::app::Verb v("plan", prix::app::tensor_verb_help("plan"), [](CLI::App& sub)
       int cmd = 0;
       for (int i = 1; i < 4; ++i)
         if (status[0][i].item<float>() > status[0][cmd].item<float>()) cmd = i;
-      st = {double(cmd), status[0][4].item<double>(), status[0][5].item<double>(), status[0][6].item<double>(),
-            status[0][7].item<double>()};
+      sts = {{double(cmd), status[0][4].item<double>(), status[0][5].item<double>(), status[0][6].item<double>(),
+              status[0][7].item<double>()}};
     } else {  // no ego states here: only the camera builder applies
-      cam = torch::from_blob(data::camera_feature(s, spec).data(), {1, 3, cfg.image_h, cfg.image_w}).clone();
-      status = torch::zeros({1, 8});
-      status[0][(int)st[0]] = 1.0;
-      for (int i = 0; i < 4; ++i) status[0][4 + i] = st[1 + i];
+      const int64_t B = (int64_t)sts.size();
+      cam = torch::from_blob(data::camera_feature(s, spec).data(), {1, 3, cfg.image_h, cfg.image_w}).clone().expand({B, -1, -1, -1}).contiguous();
+      status = torch::zeros({B, 8});
+      for (int64_t b = 0; b < B; ++b) {
+        status[b][(int)sts[b][0]] = 1.0;
+        for (int i = 0; i < 4; ++i) status[b][4 + i] = sts[b][1 + i];
+      }
     }
     for (auto& w : infer::status_warnings(status)) log_warn("plan: " + w);
     auto r = planner.plan(cam, status);
@@ -142,15 +149,27 @@ prix::app::Verb v("plan", prix::app::tensor_verb_help("plan"), [](CLI::App& sub)
       j["data"] = source_name;
       j["scene"] = s.token;
     }
-    j["status"] = {{"command", (int)st[0]}, {"vx", st[1]}, {"vy", st[2]}, {"ax", st[3]}, {"ay", st[4]}};
     j["noise"] = o->noise;
     j["denoising_steps"] = o->denoising_steps;
-    std::vector<geom::Pose2> poses;
-    for (int i = 0; i < cfg.num_poses; ++i) {
-      geom::Pose2 p{r.trajectory[0][i][0].item<double>(), r.trajectory[0][i][1].item<double>(),
-                    r.trajectory[0][i][2].item<double>()};
-      poses.push_back(p);
-      j["poses"].push_back({{"t_s", 0.5 * (i + 1)}, {"x", p.x}, {"y", p.y}, {"heading", p.heading}});
+    std::vector<geom::Pose2> poses;  // the first plan's (the picture's)
+    auto plan_json = [&](size_t b, nlohmann::ordered_json& out) {
+      const auto& st = sts[b];
+      out["status"] = {{"command", (int)st[0]}, {"vx", st[1]}, {"vy", st[2]}, {"ax", st[3]}, {"ay", st[4]}};
+      for (int i = 0; i < cfg.num_poses; ++i) {
+        geom::Pose2 p{r.trajectory[b][i][0].item<double>(), r.trajectory[b][i][1].item<double>(),
+                      r.trajectory[b][i][2].item<double>()};
+        if (b == 0) poses.push_back(p);
+        out["poses"].push_back({{"t_s", 0.5 * (i + 1)}, {"x", p.x}, {"y", p.y}, {"heading", p.heading}});
+      }
+    };
+    if (sts.size() == 1) {
+      plan_json(0, j);
+    } else {
+      for (size_t b = 0; b < sts.size(); ++b) {
+        nlohmann::ordered_json e;
+        plan_json(b, e);
+        j["plans"].push_back(e);
+      }
     }
     write_file_atomic(o->out, j.dump(2) + "\n");
     std::printf("wrote %s\n", o->out.c_str());

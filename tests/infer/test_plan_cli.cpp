@@ -74,6 +74,38 @@ TEST_F(PlanCli, DenoisingStepsOptionChangesThePlan) {
   EXPECT_NE(plan(images(), "1 8.0 0 0.2 0", "--denoising-steps 0").code, 0);
 }
 
+// Several --status values plan the same images as one batch: each entry of "plans" is the plan
+// that status gets on its own (an untrained prix-tiny: the status still moves the plan), in the
+// order given; --picture wants one status.
+TEST_F(PlanCli, SeveralStatusesPlanAsOneBatchLikeOneByOne) {
+  const std::vector<std::string> st = {"1 2.0 0 0 0", "0 9.5 0.1 -0.4 1.2", "2 6.0 0 0.3 -0.8"};
+  std::vector<nlohmann::json> single;
+  for (auto& s : st) {
+    auto r = plan(images(), s);
+    ASSERT_EQ(r.code, 0) << r.out;
+    std::ifstream f(dir_ / "traj.json");
+    single.push_back(nlohmann::json::parse(f));
+  }
+  auto r = plan(images(), st[0] + "\" \"" + st[1] + "\" \"" + st[2]);
+  ASSERT_EQ(r.code, 0) << r.out;
+  std::ifstream f(dir_ / "traj.json");
+  auto j = nlohmann::json::parse(f);
+  ASSERT_EQ(j["plans"].size(), 3u);
+  EXPECT_FALSE(j.contains("poses"));
+  for (size_t b = 0; b < st.size(); ++b) {
+    const auto& got = j["plans"][b];
+    EXPECT_EQ(got["status"], single[b]["status"]) << b;
+    ASSERT_EQ(got["poses"].size(), 8u);
+    for (size_t i = 0; i < 8; ++i)
+      for (const char* k : {"x", "y", "heading"})
+        EXPECT_NEAR(got["poses"][i][k].get<double>(), single[b]["poses"][i][k].get<double>(), 1e-4) << b << " " << i << " " << k;
+  }
+  EXPECT_NE(single[0]["poses"][7]["x"], single[1]["poses"][7]["x"]);
+  auto pic = plan(images(), st[0] + "\" \"" + st[1], "--picture " + (dir_ / "two.png").string());
+  EXPECT_NE(pic.code, 0);
+  EXPECT_NE(pic.out.find("--picture draws one plan"), std::string::npos) << pic.out;
+}
+
 TEST_F(PlanCli, BadInputsGiveOneClearErrorLine) {
   auto one_line = [](const CmdResult& r) {
     EXPECT_NE(r.code, 0) << r.out;
