@@ -23,8 +23,8 @@
 #    box, i.e. in ~8.8 min here. The demo trains on 2 processes x 4 (the global batch stays 8;
 #    `prix demo --procs`), 35-58 samples/s depending on the day, 14-24 s per epoch of the curated
 #    world's ~825 training scenes. Margin over the blind MLP at demo seeds 0-4: 15 epochs
-#    +15.3 / +11.0 / +11.5 / +12.6 / +9.1, 18 epochs +14.6 / +13.0 / +11.5 / +12.5 / +10.4
-#    (docs/training.md, "Eighteen epochs").
+#    +15.3 / +11.0 / +11.5 / +12.6 / +9.1, 18 epochs +14.6 / +13.0 / +11.5 / +12.5 / +10.4, and at
+#    the fresh seeds 5 / 6 +9.5 / +11.3 (docs/training.md, "Eighteen epochs").
 epochs: 18
 batch_size: 8
 seed: 0
