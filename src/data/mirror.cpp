@@ -9,7 +9,7 @@ namespace prix::data {
 namespace {
 // x where flip (broadcast over the trailing dims), mirrored(x) elsewhere.
 torch::Tensor where_flip(const torch::Tensor& flip, const torch::Tensor& mirrored, const torch::Tensor& x) {
-  auto m = flip.to(torch::kBool);
+  auto m = flip.to(x.device(), torch::kBool);
   while (m.dim() < x.dim()) m = m.unsqueeze(-1);
   return torch::where(m, mirrored, x);
 }
@@ -28,7 +28,7 @@ void mirror_samples(Batch& b, const torch::Tensor& flip) {
   if (!flip.any().item<bool>()) return;
   if (b.camera.defined() && b.camera.size(-1) > 1) b.camera = where_flip(flip, b.camera.flip({-1}), b.camera);
   // Status: command one-hot (left, straight, right, unknown) left <-> right; v_y, a_y negated.
-  auto st = negate_last(b.status.index_select(1, torch::tensor({2, 1, 0, 3, 4, 5, 6, 7}, torch::kLong)), {5, 7});
+  auto st = negate_last(b.status.index_select(1, torch::tensor({2, 1, 0, 3, 4, 5, 6, 7}, torch::kLong).to(b.status.device())), {5, 7});
   b.status = where_flip(flip, st, b.status);
   auto& t = b.targets;
   if (t.trajectory.defined()) t.trajectory = where_flip(flip, negate_last(t.trajectory, {1, 2}), t.trajectory);

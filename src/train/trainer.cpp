@@ -227,7 +227,7 @@ TrainRunResult run_training(const TrainRunOptions& opt) {
       fo.timesteps = torchutil::randint(tcfg.diffusion_t_max, {(int64_t)idx.size()}, torch::kLong);
     if (tcfg.diffusion_noise_scale != 1.0 && m->uses_diffusion_timesteps()) {
       const auto a = m->anchors();  // [K, T, 2]
-      fo.noise_tensor = torchutil::randn({(int64_t)idx.size(), a.size(0), a.size(1), 2}, torch::kFloat) * tcfg.diffusion_noise_scale;
+      fo.noise_tensor = torchutil::randn({(int64_t)idx.size(), a.size(0), a.size(1), 2}, a.options()) * tcfg.diffusion_noise_scale;
     }
     model::PrixOutputs out;
     {
