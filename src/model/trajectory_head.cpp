@@ -34,7 +34,7 @@ GridSampleCrossBEVAttentionImpl::GridSampleCrossBEVAttentionImpl(int64_t d, int6
 torch::Tensor GridSampleCrossBEVAttentionImpl::forward(const torch::Tensor& f, const torch::Tensor& pts,
                                                        const torch::Tensor& value) {
   const int64_t B = pts.size(0), K = pts.size(1), T = pts.size(2);
-  // grid (u, v) = (y / 32, x / 32) (official range 32 m): u indexes G's width, v its height.
+  // grid (u, v) = (y / range_m, x / range_m) (official range_m 32): u indexes G's width, v its height.
   auto grid = torch::stack({pts.select(-1, 1) / range_m, pts.select(-1, 0) / range_m}, -1);
   auto w = attention_weights(f).view({B, K, T}).softmax(-1);
   auto sampled = F::grid_sample(value, grid, F::GridSampleFuncOptions().mode(torch::kBilinear)

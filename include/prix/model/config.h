@@ -55,7 +55,7 @@ struct ModelConfig {
   // Half size (m) of the square that the head's cross_bev_attention maps onto the planner grid
   // (u = y / range, v = x / range; points outside sample zeros). Official 32, where a 4 s plan at
   // 12 m/s leaves the grid after ~2.7 s. PRIX's grid is learned, not a BEV raster, so any range
-  // is a valid layout; a CPU-budget option (prix-tiny.yaml).
+  // is a valid layout. No preset sets it (tried at 64 on the demo's world: docs/training.md).
   double planner_grid_range_m = 32.0;
 
   int tokens_h() const;  // C5 height = image_h / 32

@@ -3,7 +3,7 @@
 //
 //   epochs, batch_size (per process), seed, val_every_epochs, checkpoint_every_epochs,
 //   log_every_steps, max_steps_per_epoch (0 = all), mixed_precision, anchors (path or ""),
-//   encoder_weights (ImageNet ResNet file or "", docs/weights.md)
+//   encoder_weights (ImageNet ResNet file or "", docs/weights.md), diffusion_t_max, diffusion_noise_scale
 //   optimizer: {lr, weight_decay, betas: [b1, b2], eps, encoder_lr_mult, encoder_prefix,
 //               grad_clip_norm, grad_accum_steps}
 //   schedule:  {type: warmup_cos|multistep|constant, warmup_epochs, cosine_epochs, min_lr,
@@ -11,7 +11,7 @@
 //   loss:      {trajectory_weight, agent_class_weight, agent_box_weight, bev_semantic_weight,
 //               trajectory_cls_weight, trajectory_reg_weight, focal_gamma, focal_alpha}
 //   data:      {num_workers, prefetch_batches, feature_cache (path or ""),
-//               command_repeats: [left, straight, right, unknown]}
+//               command_repeats: [left, straight, right, unknown], mirror_probability}
 #pragma once
 #include <cstdint>
 #include <string>
