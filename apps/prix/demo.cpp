@@ -18,6 +18,7 @@
 #include "prix/data/builders.h"
 #include "prix/data/source_spec.h"
 #include "prix/eval/curation.h"
+#include "prix/eval/paired_margin.h"
 #include "prix/eval/runner.h"
 #include "prix/infer/batch_predict.h"
 #include "prix/infer/planner.h"
@@ -40,13 +41,15 @@ namespace fs = std::filesystem;
 using namespace prix;
 using Clock = std::chrono::steady_clock;
 
-// The demo's world: 1200 curated scenes, of which ~25% test, ~8% validation, ~67% (~800)
-// training. With the world's default 10% test split (~100 scenes) one scene flipping DAC or NC
-// moves PDMS by ~1 point, and two checkpoints of one training differed by up to 4 points on it
-// (docs/training.md, "The regression weight, and a test split that can tell"); three times the test scenes shrink that noise
-// by ~1.7 while training sees as many scenes as before.
-constexpr int kDemoScenes = 1200;
-constexpr double kDemoValFraction = 0.08, kDemoTestFraction = 0.25;
+// The demo's world: 1800 curated scenes, of which ~50% test, ~5.5% validation, ~44.5% (~800)
+// training. The margin between two agents on a test split is a mean of per-scene differences
+// whose spread is ~0.36 PDMS (0 / 1 outcomes), so on ~290 test scenes (the previous 1200-scene
+// world, 25% test) its standard error was ~2.1 points, as large as the seed-to-seed spread of
+// the margin; ~900 test scenes bring it to ~1.2 (docs/training.md, "A test split that can tell
+// the margin"). Training sees as many scenes as before; the test split costs only world
+// generation and scoring (~30 s here).
+constexpr int kDemoScenes = 1800;
+constexpr double kDemoValFraction = 0.055, kDemoTestFraction = 0.50;
 
 struct Opts {
   std::string out;
@@ -93,7 +96,7 @@ prix::app::Verb v("demo", prix::app::tensor_verb_help("demo"), [](CLI::App& sub)
   sub.add_option("--out", o->out, "report directory (default runs/demo, with --quick runs/demo-quick)");
   sub.add_option("--seed", o->seed, "seed of the world and of training")->capture_default_str();
   prix::app::add_threads_option(sub, o->threads, "threads (default: all cores)");
-  sub.add_option("--scenes", o->scenes, "world size (default 1200: ~800 training, ~100 validation, ~300 test scenes; --quick 120)");
+  sub.add_option("--scenes", o->scenes, "world size (default 1800: ~800 training, ~100 validation, ~900 test scenes; --quick 120)");
   sub.add_option("--epochs", o->epochs, "prix-tiny epochs (default from configs/train/tiny.yaml; --quick 1)");
   sub.add_option("--procs", o->procs,
                  "prix-tiny trains on this many data-parallel processes, the threads shared out and the recipe's batch "
@@ -246,6 +249,12 @@ prix::app::Verb v("demo", prix::app::tensor_verb_help("demo"), [](CLI::App& sub)
       for (auto& r : res) by_kind[r.name][agent].push_back(r);
     for (auto& [kind, per_agent] : by_kind)
       for (auto& [agent, res] : per_agent) summary["by_kind"][kind][agent] = agent_summary(res);
+    // The margins the benchmark is about, with their paired standard errors (how far a rerun on
+    // another test split of the same size could move them).
+    for (std::string other : {"ego-status-mlp", "constant-velocity"}) {
+      const auto m = eval::paired_margin(scored["prix-tiny"], scored[other]);
+      summary["margins"]["prix-tiny - " + other] = {{"PDMS", 100.0 * m.mean}, {"se", 100.0 * m.se}, {"scenes", m.scenes}};
+    }
     lap("score");
     // 5. pictures: planned vs expert on camera + BEV for a few test scenes of different kinds
     make_dirs(out + "/pictures");
@@ -314,6 +323,14 @@ prix::app::Verb v("demo", prix::app::tensor_verb_help("demo"), [](CLI::App& sub)
                     j["C"].get<double>());
       md += buf;
     }
+    md += "\nprix-tiny's margin (mean of the per-scene differences ± its paired standard error):";
+    for (auto& [pair, j] : summary["margins"].items()) {
+      std::snprintf(buf, sizeof buf, " over %s %+.1f ± %.1f PDMS;", pair.substr(pair.find(" - ") + 3).c_str(),
+                    j["PDMS"].get<double>(), j["se"].get<double>());
+      md += buf;
+    }
+    md.back() = '.';
+    md += "\n";
     const std::vector<std::string> agents = {"prix-tiny", "ego-status-mlp", "constant-velocity", "expert"};
     md += "\n### PDMS per scenario kind\n\n| kind | scenes |";
     for (auto& a : agents) md += " " + a + " |";

@@ -34,10 +34,11 @@ TEST(DemoCli, QuickRunsTheWholeStoryFromAnyDirectory) {
   const auto j = nlohmann::json::parse(slurp(dir + "/out/summary.json"));
   const int test = j["scenes"]["test"];
   ASSERT_GT(test, 0);
-  // The demo's world holds out a quarter of its scenes for the test (the world's default is 10%):
-  // ~100 test scenes could not tell two nearly equal planners apart (docs/training.md, "The regression weight, and a test split that can tell").
+  // The demo's world holds out half of its scenes for the test (the world's default is 10%): on
+  // ~300 test scenes the margin over the blind MLP had a standard error of ~2 points
+  // (docs/training.md, "A test split that can tell the margin").
   const auto manifest = nlohmann::json::parse(slurp(dir + "/out/world/manifest.json"));
-  EXPECT_NE(manifest["config_yaml"].get<std::string>().find("test_fraction: 0.25\n"), std::string::npos);
+  EXPECT_NE(manifest["config_yaml"].get<std::string>().find("test_fraction: 0.5\n"), std::string::npos);
   EXPECT_GT(test, manifest["splits"]["val"].get<int>());
   EXPECT_EQ(manifest["splits"]["train"].get<int>() + manifest["splits"]["val"].get<int>() + test, 120);
   for (const char* a : {"prix-tiny", "ego-status-mlp", "constant-velocity", "expert"}) {
@@ -46,6 +47,16 @@ TEST(DemoCli, QuickRunsTheWholeStoryFromAnyDirectory) {
   }
   EXPECT_GE(j["agents"]["expert"]["PDMS"].get<double>(), 80.0);
   EXPECT_LT(j["agents"]["constant-velocity"]["PDMS"].get<double>(), 80.0);
+  // Every scene is valid for every agent, so the paired margin (mean of per-scene differences)
+  // is the difference of the agents' means.
+  for (const char* other : {"ego-status-mlp", "constant-velocity"}) {
+    const auto& m = j["margins"][std::string("prix-tiny - ") + other];
+    EXPECT_EQ(m["scenes"].get<int>(), test) << other;
+    EXPECT_NEAR(m["PDMS"].get<double>(), j["agents"]["prix-tiny"]["PDMS"].get<double>() - j["agents"][other]["PDMS"].get<double>(),
+                1e-6)
+        << other;
+    EXPECT_GE(m["se"].get<double>(), 0.0) << other;
+  }
   int by_kind = 0;
   for (auto& [kind, agents] : j["by_kind"].items()) by_kind += agents["expert"]["scenes"].get<int>();
   EXPECT_EQ(by_kind, test);
@@ -56,6 +67,7 @@ TEST(DemoCli, QuickRunsTheWholeStoryFromAnyDirectory) {
   EXPECT_TRUE(fs::exists(dir + "/out/runs/prix-tiny/rank1.log"));
   EXPECT_TRUE(fs::exists(dir + "/out/report.html"));
   EXPECT_NE(slurp(dir + "/out/summary.md").find("### PDMS per scenario kind"), std::string::npos);
+  EXPECT_NE(slurp(dir + "/out/summary.md").find("prix-tiny's margin (mean of the per-scene differences"), std::string::npos);
 }
 
 TEST(DemoCli, ProcsBeyondTheThreadsIsOneClearError) {
