@@ -47,7 +47,7 @@ using Clock = std::chrono::steady_clock;
 // world, 25% test) its standard error was ~2.1 points, as large as the seed-to-seed spread of
 // the margin; ~900 test scenes bring it to ~1.2 (docs/training.md, "A test split that can tell
 // the margin"). Training sees as many scenes as before; the test split costs only world
-// generation and scoring (~30 s here).
+// generation and scoring (~40 s more here).
 constexpr int kDemoScenes = 1800;
 constexpr double kDemoValFraction = 0.055, kDemoTestFraction = 0.50;
 
@@ -251,7 +251,8 @@ prix::app::Verb v("demo", prix::app::tensor_verb_help("demo"), [](CLI::App& sub)
       for (auto& [agent, res] : per_agent) summary["by_kind"][kind][agent] = agent_summary(res);
     // The margins the benchmark is about, with their paired standard errors (how far a rerun on
     // another test split of the same size could move them).
-    for (std::string other : {"ego-status-mlp", "constant-velocity"}) {
+    const std::vector<std::string> margin_baselines = {"ego-status-mlp", "constant-velocity"};
+    for (const auto& other : margin_baselines) {
       const auto m = eval::paired_margin(scored["prix-tiny"], scored[other]);
       summary["margins"]["prix-tiny - " + other] = {{"PDMS", 100.0 * m.mean}, {"se", 100.0 * m.se}, {"scenes", m.scenes}};
     }
@@ -324,13 +325,12 @@ prix::app::Verb v("demo", prix::app::tensor_verb_help("demo"), [](CLI::App& sub)
       md += buf;
     }
     md += "\nprix-tiny's margin (mean of the per-scene differences ± its paired standard error):";
-    for (auto& [pair, j] : summary["margins"].items()) {
-      std::snprintf(buf, sizeof buf, " over %s %+.1f ± %.1f PDMS;", pair.substr(pair.find(" - ") + 3).c_str(),
-                    j["PDMS"].get<double>(), j["se"].get<double>());
+    for (size_t i = 0; i < margin_baselines.size(); ++i) {
+      const auto& j = summary["margins"]["prix-tiny - " + margin_baselines[i]];
+      std::snprintf(buf, sizeof buf, " over %s %+.1f ± %.1f PDMS%s", margin_baselines[i].c_str(), j["PDMS"].get<double>(),
+                    j["se"].get<double>(), i + 1 < margin_baselines.size() ? ";" : ".\n");
       md += buf;
     }
-    md.back() = '.';
-    md += "\n";
     const std::vector<std::string> agents = {"prix-tiny", "ego-status-mlp", "constant-velocity", "expert"};
     md += "\n### PDMS per scenario kind\n\n| kind | scenes |";
     for (auto& a : agents) md += " " + a + " |";
