@@ -213,7 +213,7 @@ if(PRIX_BUILD_TESTS)
   prix_area_tests(scene)
   prix_area_tests(world)
   prix_area_tests(data prix_world)  # tests build features of generated world scenes
-  prix_area_tests(model)
+  prix_area_tests(model prix_world)  # camera sampling is checked against the world's rig
   prix_area_tests(eval)
   prix_area_tests(viz)
   prix_area_tests(report)

@@ -78,6 +78,10 @@ std::vector<uint8_t> stitched_camera(const scene::Scene& s, int out_w, int out_h
 
 std::vector<float> camera_feature(const scene::Scene& s, const FeatureSpec& spec) {
   const int W = spec.image_width, H = spec.image_height;
+  if (spec.three_camera_stitch_only && !has_cam(s, "cam_f0"))
+    throw Error("scene " + s.token + ": the model samples its planner grid through the NAVSIM l0 | f0 | r0 rig " +
+                "(planner_grid_sampling: camera), but this scene has no cam_f0 (nuScenes' six-camera panorama has " +
+                "another geometry): use planner_grid_sampling: metric");
   auto hwc = stitched_camera(s, W, H);
   std::vector<float> chw((size_t)3 * H * W);
   for (int y = 0; y < H; ++y)

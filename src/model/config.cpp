@@ -76,6 +76,7 @@ ModelConfig model_config_from_yaml(const std::string& yaml, const std::string& s
   r.get("diff_ffn", c.diff_ffn, 8, 16384);
   r.get("diff_dropout", c.diff_dropout, 0.0, 0.9);
   r.get("planner_grid_range_m", c.planner_grid_range_m, 1.0, 1000.0);
+  r.get_choice("planner_grid_sampling", c.planner_grid_sampling, {"metric", "camera"});
   r.get("agent_mlp_hidden", c.agent_mlp_hidden, 8, 16384);
   r.finish();
   c.validate(source);
@@ -121,6 +122,7 @@ std::string ModelConfig::to_yaml() const {
     << "\ndiff_ffn: " << diff_ffn << "\ndiff_dropout: " << exact_double(diff_dropout) << "\nagent_mlp_hidden: " << agent_mlp_hidden
     << "\n";
   if (planner_grid_range_m != 32.0) o << "planner_grid_range_m: " << exact_double(planner_grid_range_m) << "\n";
+  if (planner_grid_sampling != "metric") o << "planner_grid_sampling: " << planner_grid_sampling << "\n";
   if (!status_scale.empty()) {
     o << "status_scale: [";
     for (size_t i = 0; i < status_scale.size(); ++i) o << (i ? ", " : "") << exact_double(status_scale[i]);

@@ -8,6 +8,7 @@
 
 #include <cmath>
 
+#include "prix/model/camera_sampling.h"
 #include "prix/torchutil/sample_rng.h"
 
 namespace prix::model {
@@ -16,8 +17,9 @@ namespace F = torch::nn::functional;
 using torch::indexing::Slice;
 
 // ---------------- cross BEV attention ----------------
-GridSampleCrossBEVAttentionImpl::GridSampleCrossBEVAttentionImpl(int64_t d, int64_t num_points, double p, double range)
-    : range_m(range) {
+GridSampleCrossBEVAttentionImpl::GridSampleCrossBEVAttentionImpl(int64_t d, int64_t num_points, double p, double range,
+                                                                 bool camera)
+    : range_m(range), camera_sampling(camera) {
   attention_weights = register_module("attention_weights", torch::nn::Linear(d, num_points));
   output_proj = register_module("output_proj", torch::nn::Linear(d, d));
   dropout = register_module("dropout", Dropout(p));
@@ -34,8 +36,7 @@ GridSampleCrossBEVAttentionImpl::GridSampleCrossBEVAttentionImpl(int64_t d, int6
 torch::Tensor GridSampleCrossBEVAttentionImpl::forward(const torch::Tensor& f, const torch::Tensor& pts,
                                                        const torch::Tensor& value) {
   const int64_t B = pts.size(0), K = pts.size(1), T = pts.size(2);
-  // grid (u, v) = (y / range_m, x / range_m) (official range_m 32): u indexes G's width, v its height.
-  auto grid = torch::stack({pts.select(-1, 1) / range_m, pts.select(-1, 0) / range_m}, -1);
+  auto grid = sampling_grid(pts, value.size(2));
   auto w = attention_weights(f).view({B, K, T}).softmax(-1);
   auto sampled = F::grid_sample(value, grid, F::GridSampleFuncOptions().mode(torch::kBilinear)
                                                  .padding_mode(torch::kZeros).align_corners(false));  // [B,E,K,T]
@@ -43,10 +44,17 @@ torch::Tensor GridSampleCrossBEVAttentionImpl::forward(const torch::Tensor& f, c
   return dropout(output_proj(out)) + f;
 }
 
+torch::Tensor GridSampleCrossBEVAttentionImpl::sampling_grid(const torch::Tensor& pts, int64_t grid_rows) const {
+  if (camera_sampling) return stitched_image_coords(pts, grid_rows);
+  // grid (u, v) = (y / range_m, x / range_m) (official range_m 32): u indexes G's width, v its height.
+  return torch::stack({pts.select(-1, 1) / range_m, pts.select(-1, 0) / range_m}, -1);
+}
+
 // ---------------- decoder layer ----------------
 DiffDecoderLayerImpl::DiffDecoderLayerImpl(const ModelConfig& c) : num_poses(c.num_poses) {
   const int64_t E = c.d_model;
-  cross_bev_attention = register_module("cross_bev_attention", GridSampleCrossBEVAttention(E, c.num_poses, c.diff_dropout, c.planner_grid_range_m));
+  cross_bev_attention = register_module("cross_bev_attention", GridSampleCrossBEVAttention(E, c.num_poses, c.diff_dropout, c.planner_grid_range_m,
+                                                                                           c.planner_grid_sampling == "camera"));
   cross_agent_attention = register_module("cross_agent_attention", MultiheadAttention(E, c.diff_heads));
   cross_ego_attention = register_module("cross_ego_attention", MultiheadAttention(E, c.diff_heads));
   ffn = register_module("ffn", torch::nn::Sequential(torch::nn::Linear(E, c.diff_ffn), torch::nn::ReLU(),

@@ -57,6 +57,20 @@ TEST(NuscenesFeatures, SixViewPanorama) {
   EXPECT_EQ(f.size(), (size_t)3 * W * H);
 }
 
+TEST(NuscenesFeatures, CameraSamplingModelRefusesThePanorama) {
+  // planner_grid_sampling: camera projects through the NAVSIM front rig; a six-view scene must not
+  // be fed to it silently.
+  data::FeatureSpec spec{4224, 256};
+  spec.three_camera_stitch_only = true;
+  try {
+    data::camera_feature(six_cameras(), spec);
+    FAIL() << "no error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("planner_grid_sampling"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("nusc"), std::string::npos) << e.what();
+  }
+}
+
 TEST(NuscenesFeatures, WidthMustSplitInSix) {
   try {
     data::stitched_camera(six_cameras(), 1024, 256);

@@ -209,9 +209,19 @@ TEST(NuscenesCli, TrainAndScoreACheckpoint) {
   cfg.replace(cfg.find("name: prix-tiny"), 15, "name: prix-tiny-nusc");
   cfg.replace(cfg.find("image_w: 512"), 12, "image_w: 576");
   cfg.replace(cfg.find("cart_pool_w: 16"), 15, "cart_pool_w: 18");
-  write_file_atomic(out + "/model.yaml", cfg);
   const std::string data = "nuscenes:" + kRoot + ",version=v1.0-mini";
-  auto r = test_support::run_command(std::string(PRIX_BINARY) + " train --model " + out + "/model.yaml --train " +
+  // prix-tiny samples its planner grid through the NAVSIM front rig (planner_grid_sampling:
+  // camera), which the six-view panorama does not have: refused in one line, not trained wrongly.
+  write_file_atomic(out + "/camera.yaml", cfg);
+  auto r = test_support::run_command(std::string(PRIX_BINARY) + " train --model " + out + "/camera.yaml --train " +
+                                     PRIX_SOURCE_DIR + "/configs/train/tiny.yaml --data " + data +
+                                     " --train-split mini_train --val-split mini_val --epochs 2 --threads 2 --out " + out + "/refused");
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.out.find("no cam_f0"), std::string::npos) << r.out;
+  EXPECT_FALSE(fs::exists(out + "/refused/checkpoints/final.safetensors"));
+  cfg.replace(cfg.find("planner_grid_sampling: camera"), 29, "planner_grid_sampling: metric");
+  write_file_atomic(out + "/model.yaml", cfg);
+  r = test_support::run_command(std::string(PRIX_BINARY) + " train --model " + out + "/model.yaml --train " +
                                      PRIX_SOURCE_DIR + "/configs/train/tiny.yaml --data " + data +
                                      " --train-split mini_train --val-split mini_val --epochs 2 --threads 2 --out " + out + "/run");
   ASSERT_EQ(r.code, 0) << r.out;

@@ -19,6 +19,9 @@ struct FeatureSpec {
   int num_agents = 30;
   double agent_range_m = 32.0;                  // |x|, |y| <= range (inclusive)
   int num_poses = 8;
+  // The model samples its planner grid through the NAVSIM front-camera rig (model config
+  // planner_grid_sampling: camera): camera_feature refuses other layouts (nuScenes' panorama).
+  bool three_camera_stitch_only = false;
 };
 
 // Crop / stitch / resize. Each view is cropped by round(28 * H / 1080) rows top and bottom; l0 and

@@ -23,13 +23,17 @@ namespace prix::model {
 // Deformable-style single-head point sampler on G.
 class GridSampleCrossBEVAttentionImpl : public torch::nn::Module {
  public:
-  GridSampleCrossBEVAttentionImpl(int64_t dim, int64_t num_points, double dropout, double range_m = 32.0);
+  GridSampleCrossBEVAttentionImpl(int64_t dim, int64_t num_points, double dropout, double range_m = 32.0,
+                                  bool camera_sampling = false);
   // f [B,K,E], points [B,K,T,2] metres (x fwd, y left), value = value_proj(G) [B,E,gh,gw]
   torch::Tensor forward(const torch::Tensor& f, const torch::Tensor& points, const torch::Tensor& value);
   torch::nn::Linear attention_weights{nullptr}, output_proj{nullptr};
   Dropout dropout{nullptr};
   torch::nn::Sequential value_proj{nullptr};
   double range_m = 32.0;  // ModelConfig::planner_grid_range_m
+  bool camera_sampling = false;  // ModelConfig::planner_grid_sampling == "camera"
+  // The grid_sample coordinates of `points` on a grid of `grid_rows` rows.
+  torch::Tensor sampling_grid(const torch::Tensor& points, int64_t grid_rows) const;
 };
 TORCH_MODULE(GridSampleCrossBEVAttention);
 
