@@ -15,7 +15,7 @@ data::FeatureSpec feature_spec_for(const model::ModelConfig& c) {
   s.bev_pixel_m = 32.0 / c.bev_h;
   s.num_agents = c.num_agents;
   s.num_poses = c.num_poses;
-  s.three_camera_stitch_only = c.planner_grid_sampling == "camera";
+  s.three_camera_stitch_only = c.planner == "diffusion" && c.planner_grid_sampling == "camera";
   return s;
 }
 

@@ -5,6 +5,7 @@
 #include <iterator>
 #include <torch/torch.h>
 
+#include "prix/infer/batch_predict.h"
 #include "prix/infer/flops.h"
 #include "prix/infer/planner.h"
 #include "prix/model/prix_model.h"
@@ -143,4 +144,14 @@ TEST(Flops, ValueProjectionCacheSavesExactlyOneConvPerLayer) {
   const double cached = infer::count_flops(cfg, 1, true, false).total();
   EXPECT_DOUBLE_EQ(per_step - cached, 2.0 * (2.0 * 256 * 256 * 9 * 64 * 64));
   EXPECT_DOUBLE_EQ(infer::count_flops(cfg, 4, true, false).total(), 4 * cached);
+}
+
+TEST(FeatureSpec, OnlyTheCameraSampledDiffusionHeadNeedsTheFrontRig) {
+  // prix-tiny's diffusion head projects plan points through the NAVSIM front rig, so its features
+  // refuse nuScenes' panorama; the official preset and the heads that pool the grid do not.
+  EXPECT_TRUE(infer::feature_spec_for(preset("prix-tiny")).three_camera_stitch_only);
+  EXPECT_FALSE(infer::feature_spec_for(preset("prix")).three_camera_stitch_only);
+  auto mlp = preset("prix-tiny");
+  mlp.planner = "mlp";
+  EXPECT_FALSE(infer::feature_spec_for(mlp).three_camera_stitch_only);
 }

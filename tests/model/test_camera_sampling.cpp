@@ -10,7 +10,9 @@
 
 #include "prix/model/camera_sampling.h"
 #include "prix/model/config.h"
+#include "prix/model/driving_model.h"
 #include "prix/model/trajectory_head.h"
+#include "prix/model/weights.h"
 #include "prix/world/render.h"
 
 using namespace prix;
@@ -103,4 +105,39 @@ TEST(CameraSampling, ConfigSelectsTheSamplerAndRoundTrips) {
   auto two = stitched_image_coords(torch::tensor({10.0f, -2.0f, 40.0f, -2.0f}).view({2, 2}), 32);
   EXPECT_GT(two[0][0].item<float>(), 0.0f);
   EXPECT_LT(two[1][1].item<float>(), two[0][1].item<float>());
+}
+
+TEST(CameraSampling, SameParametersOtherPlans) {
+  // prix-tiny as shipped (camera) and with the official sampler: the same state dict name for
+  // name and shape for shape (so checkpoints move between them), but not the same plans.
+  auto cam = load_model_config(std::string(PRIX_SOURCE_DIR) + "/configs/model/prix-tiny.yaml");
+  ASSERT_EQ(cam.planner_grid_sampling, "camera");
+  auto met = cam;
+  met.planner_grid_sampling = "metric";
+  torch::manual_seed(3);
+  DrivingModel a = create_model(cam);
+  DrivingModel b = create_model(met);
+  const auto sa = state_dict(*a);
+  load_state_dict(*b, sa, "camera-sampled prix-tiny");
+  const auto sb = state_dict(*b);
+  ASSERT_EQ(sa.size(), sb.size());
+  for (size_t i = 0; i < sa.size(); ++i) {
+    EXPECT_EQ(sa[i].first, sb[i].first);
+    EXPECT_EQ(sa[i].second.sizes(), sb[i].second.sizes()) << sa[i].first;
+  }
+  EXPECT_EQ(count_parameters(*a), count_parameters(*b));
+  // Non-zero sampling weights, so that what the grid holds where each sampler looks matters.
+  {
+    torch::NoGradGuard g;
+    for (auto& kv : a->named_parameters())
+      if (kv.key().find("cross_bev_attention") != std::string::npos) kv.value().normal_(0, 0.2);
+  }
+  load_state_dict(*b, state_dict(*a), "camera-sampled prix-tiny");
+  a->eval(), b->eval();
+  torch::NoGradGuard g;
+  auto img = torch::rand({2, 3, cam.image_h, cam.image_w});
+  auto st = torch::tensor({0.f, 1.f, 0.f, 0.f, 8.f, 0.f, 0.f, 0.f, 1.f, 0.f, 0.f, 0.f, 12.f, 0.f, -1.f, 0.5f}).view({2, 8});
+  auto pa = a->forward(img, st).trajectory_modes, pb = b->forward(img, st).trajectory_modes;
+  EXPECT_GT((pa - pb).abs().max().item<float>(), 1e-3);
+  EXPECT_TRUE(torch::allclose(a->forward(img, st).trajectory_modes, pa));  // deterministic
 }

@@ -57,9 +57,10 @@ struct ModelConfig {
   // 12 m/s leaves the grid after ~2.7 s. PRIX's grid is learned, not a BEV raster, so any range
   // is a valid layout. No preset sets it (tried at 64 on the demo's world: docs/training.md).
   double planner_grid_range_m = 32.0;
-  // Where cross_bev_attention samples the planner grid: `metric` (official: u = y / range,
-  // v = x / range) or `camera` (the point's pixel in the stitched l0 | f0 | r0 image, through
-  // the nominal NAVSIM rig: camera_sampling.h). Only for the 3-camera stitch (not nuScenes).
+  // Where the diffusion head's cross_bev_attention samples the planner grid: `metric` (official:
+  // u = y / range, v = x / range) or `camera` (the point's pixel in the stitched l0 | f0 | r0
+  // image, through the nominal NAVSIM rig: camera_sampling.h; the 3-camera stitch only, not
+  // nuScenes). The mlp / transformer / lstm heads pool G instead and do not use it.
   std::string planner_grid_sampling = "metric";
 
   int tokens_h() const;  // C5 height = image_h / 32
