@@ -5,7 +5,7 @@
 # kept) and docs/images/ablations.png.
 #
 # Rows (prix-tiny with one change each; the recipe is configs/train/tiny.yaml with fewer epochs):
-#   full             prix-tiny: shared CaRT, diffusion head, 20 k-means anchors, 2 denoising steps
+#   full             prix-tiny as shipped: shared CaRT, diffusion head (camera sampling), 20 k-means anchors, 2 steps
 #   no-cart          cart_mode none (avgpool + upsample residual, no transformer)
 #   separate-cart    cart_mode separate (one CaRT per stage at the stage's width)
 #   no-agent-loss    agent_class_weight = agent_box_weight = 0
