@@ -29,8 +29,8 @@ bev_w: 128
 # _status_encoding.weight for export (PrixModel::fold_status_scale); the official prix has none.
 status_scale: [1, 1, 1, 1, 0.1, 0.1, 1, 1]
 # The head reads the planner grid where the cameras see each plan point (camera_sampling.h), not
-# at the official (y / 32, x / 32), which maps a point 20 m ahead onto the image row above the
-# bonnet and the far half of a plan onto zeros: +3.5 to +6.3 PDMS at demo seeds 0-6 (mean +4.8),
+# at the official (y / 32, x / 32), which maps a point 20 m ahead onto the image of the road ~9 m
+# ahead and the far half of a plan onto zeros: +3.5 to +6.3 PDMS at demo seeds 0-6 (mean +4.8),
 # mostly lane_follow curves and obstacles; margin over the blind MLP +12.0 to +17.7 (docs/
 # training.md, "The head reads the image where the plan is"). No new parameters; the official
 # presets keep `metric`.

@@ -8,6 +8,7 @@
 #include "prix/core/error.h"
 #include "prix/geom/polygon.h"
 #include "prix/geom/se2.h"
+#include "prix/scene/front_rig.h"
 
 namespace prix::data {
 
@@ -26,8 +27,9 @@ const scene::Camera& find_cam(const scene::Scene& s, const char* name) {
 }
 cv::Mat crop(const scene::Camera& c, bool side) {
   cv::Mat m(c.height, c.width, CV_8UC3, const_cast<uint8_t*>(c.image_rgb.data()));
-  const int top = (int)std::lround(28.0 * c.height / 1080.0);
-  const int cols = side ? (int)std::lround(416.0 * c.width / 1920.0) : 0;
+  namespace rig = scene::front_rig;
+  const int top = (int)std::lround(rig::kCropRowsPx * c.height / rig::kHeightPx);
+  const int cols = side ? (int)std::lround(rig::kSideCropColsPx * c.width / rig::kWidthPx) : 0;
   return m(cv::Rect(cols, top, c.width - 2 * cols, c.height - 2 * top));
 }
 }  // namespace

@@ -10,6 +10,7 @@
 #include "prix/core/hash.h"
 #include "prix/geom/polygon.h"
 #include "prix/geom/polyline.h"
+#include "prix/scene/front_rig.h"
 #include "prix/geom/se2.h"
 
 namespace prix::world {
@@ -433,20 +434,16 @@ Polyline clip_range(const Polyline& l, double r) {
 }  // namespace
 
 std::vector<scene::Camera> make_camera_rig(int width, int height) {
-  const double k = width / 1920.0;
-  struct Spec {
-    const char* name;
-    double x, y, z, yaw_deg;
-  };
-  const Spec specs[3] = {{"cam_l0", 1.60, 0.45, 1.62, 55.0}, {"cam_f0", 1.70, 0.0, 1.62, 0.0}, {"cam_r0", 1.60, -0.45, 1.62, -55.0}};
+  namespace rig = scene::front_rig;
+  const double k = width / rig::kWidthPx;
   std::vector<scene::Camera> out;
-  const double pitch = 1.0 * M_PI / 180;
-  for (auto& sp : specs) {
+  const double pitch = rig::kPitchDownDeg * M_PI / 180;
+  for (auto& sp : rig::kMounts) {
     scene::Camera c;
     c.name = sp.name;
     c.width = width, c.height = height;
-    c.fx = c.fy = 1545.0 * k;
-    c.cx = 960.0 * k, c.cy = 540.0 * k;
+    c.fx = c.fy = rig::kFocalPx * k;
+    c.cx = rig::kCxPx * k, c.cy = rig::kCyPx * k;
     const double y = sp.yaw_deg * M_PI / 180;
     const V3 f{std::cos(pitch) * std::cos(y), std::cos(pitch) * std::sin(y), -std::sin(pitch)};
     const V3 r{std::sin(y), -std::cos(y), 0};
