@@ -63,9 +63,26 @@ std::string read_file(const std::string& path) {
   if (fs::is_directory(path, ec)) throw FileError(path, "is a directory, expected a file");
   std::ifstream in(path, std::ios::binary);
   if (!in) throw FileError(path, std::string("cannot open: ") + std::strerror(errno));
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
+  const auto size = fs::is_regular_file(path, ec) ? fs::file_size(path, ec) : std::uintmax_t(-1);
+  if (ec || size == std::uintmax_t(-1)) {  // a pipe or device: read as it comes
+    std::ostringstream ss;
+    ss << in.rdbuf();
+    return ss.str();
+  }
+  // Sized up front: a file larger than free memory (or a memory limit) is one line naming it,
+  // where a growing stream buffer swallowed std::bad_alloc and handed back part of the file.
+  std::string out;
+  try {
+    out.resize(size);
+  } catch (const std::bad_alloc&) {
+    throw FileError(path, "out of memory reading its " + std::to_string(size) + " bytes");
+  } catch (const std::length_error&) {
+    throw FileError(path, "out of memory reading its " + std::to_string(size) + " bytes");
+  }
+  in.read(out.data(), (std::streamsize)size);
+  if ((std::uintmax_t)in.gcount() != size) throw FileError(path, "read " + std::to_string(in.gcount()) + " of its " +
+                                                                  std::to_string(size) + " bytes (changed while reading?)");
+  return out;
 }
 
 }  // namespace prix

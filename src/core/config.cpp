@@ -59,6 +59,9 @@ void check_utf8(const std::string& text, const std::string& source, const std::s
                       std::string(what) + " is not UTF-8 text (byte " + std::to_string(at) + ")");
 }
 
+constexpr size_t kMaxConfigValueBytes = 4096;  // PATH_MAX
+constexpr size_t kMaxConfigBytes = 4 << 20;
+
 // yaml-cpp keeps the first of two equal keys and drops the second without a word; a config with
 // a repeated key means two intentions, so it is refused, at any depth. Checks UTF-8 on the way.
 // An alias (*a) is the anchored node itself, so nested aliases make a tree of a few hundred bytes
@@ -71,6 +74,11 @@ void check_duplicate_keys(const YAML::Node& n, const std::string& source, const 
   --budget;
   if (n.IsScalar()) {
     check_utf8(n.Scalar(), source, prefix, "value");
+    // A name, a path or a number is short; a 50 MB model name went into every checkpoint's metadata.
+    if (n.Scalar().size() > kMaxConfigValueBytes)
+      throw ConfigError(source, prefix.empty() ? "<root>" : prefix,
+                        "a value of " + std::to_string(n.Scalar().size()) + " bytes (at most " +
+                            std::to_string(kMaxConfigValueBytes) + ")");
     return;
   }
   if (n.IsSequence()) {
@@ -91,6 +99,9 @@ void check_duplicate_keys(const YAML::Node& n, const std::string& source, const 
 }  // namespace
 
 ConfigReader ConfigReader::from_string(const std::string& yaml, const std::string& source) {
+  if (yaml.size() > kMaxConfigBytes)
+    throw FileError(source, "a config of " + std::to_string(yaml.size()) + " bytes (at most " + std::to_string(kMaxConfigBytes) +
+                                "; configs are a few KB)");
   YAML::Node root;
   try {
     root = YAML::Load(yaml);

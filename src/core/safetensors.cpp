@@ -141,7 +141,13 @@ SafeTensors parse_safetensors(const std::string& bytes, const std::string& sourc
   return st;
 }
 
-SafeTensors read_safetensors(const std::string& path) { return parse_safetensors(read_file(path), path); }
+SafeTensors read_safetensors(const std::string& path) {
+  try {
+    return parse_safetensors(read_file(path), path);
+  } catch (const std::bad_alloc&) {  // a weights file larger than free memory, or a memory limit
+    throw FileError(path, "out of memory while reading it (the file demands more memory than is free)");
+  }
+}
 
 std::string serialize_safetensors(const SafeTensors& st) {
   nlohmann::ordered_json header = nlohmann::ordered_json::object();

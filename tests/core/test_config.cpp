@@ -83,3 +83,14 @@ TEST(Config, FuzzRegressionComplexKeyIsAConfigError) {
   EXPECT_NE(error_of("? [1, 2]\n: 3\n").find("keys must be plain names"), std::string::npos);
   EXPECT_NE(error_of("inner:\n  ? {a: 1}\n  : 2\n").find("keys must be plain names"), std::string::npos);
 }
+
+// Limits on what a config may demand (issue 35): a 50 MB model name went into every checkpoint.
+TEST(Config, LongValuesAndHugeConfigsAreRefused) {
+  EXPECT_EQ(load("mode: b\ninner: {k: 2}\n").inner_k, 2);
+  const std::string long_value = std::string(5000, 'x');
+  EXPECT_EQ(error_of("n: 2\ninner:\n  k: " + long_value + "\n"), "test.yaml: inner.k: a value of 5000 bytes (at most 4096)");
+  EXPECT_EQ(error_of("mode: a\nlist: [1, " + long_value + "]\n"), "test.yaml: list[1]: a value of 5000 bytes (at most 4096)");
+  EXPECT_EQ(error_of("mode: " + std::string(4096, 'y') + "\n").find("a value of"), std::string::npos);  // 4096 is allowed
+  const std::string big = "n: 2\n# " + std::string(5 << 20, 'c') + "\n";
+  EXPECT_EQ(error_of(big), "test.yaml: a config of " + std::to_string(big.size()) + " bytes (at most 4194304; configs are a few KB)");
+}
