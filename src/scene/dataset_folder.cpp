@@ -9,25 +9,34 @@
 #include "prix/core/atomic_file.h"
 #include "prix/core/error.h"
 #include "prix/core/image_io.h"
+#include "prix/core/safe_name.h"
 #include "prix/scene/scene_json.h"
 
 namespace prix::scene {
 
 namespace fs = std::filesystem;
 
-std::string scene_dir(const std::string& dir, const std::string& token) { return dir + "/scenes/" + token; }
+std::string scene_dir(const std::string& dir, const std::string& token) {
+  return join_under(dir + "/scenes", token, dir, "scene token");
+}
 
 std::vector<std::string> list_split(const std::string& dir, const std::string& split) {
+  check_plain_name(split, dir, "split");
   const std::string path = dir + "/splits/" + split + ".txt";
   if (!file_exists(path)) {
     if (!file_exists(dir + "/manifest.json")) throw FileError(dir, "not a prix dataset folder (no manifest.json)");
     throw FileError(path, "no such split (expected train, val or test)");
   }
+  if (!path_is_under(dir, path)) throw FileError(path, "split file leads outside " + dir + " (a symlink?)");
   std::istringstream in(read_file(path));
   std::vector<std::string> out;
   std::string line;
-  while (std::getline(in, line))
-    if (!line.empty()) out.push_back(line);
+  for (int n = 1; std::getline(in, line); ++n) {
+    if (!line.empty() && line.back() == '\r') line.pop_back();  // a split file written on Windows (CRLF)
+    if (line.empty()) continue;
+    check_plain_name(line, path, "line " + std::to_string(n) + ": scene token");
+    out.push_back(line);
+  }
   return out;
 }
 
@@ -38,9 +47,9 @@ Scene load_scene(const std::string& dir, const std::string& token, bool load_ima
   Scene s = scene_from_json(read_file(path), path);
   for (auto& c : s.cameras) {
     if (c.image_path.empty()) continue;
-    // Relative to the scene folder, or absolute (`prix convert navsim` references the sensor
-    // blobs where they are instead of copying them).
-    if (c.image_path[0] != '/') c.image_path = sd + "/" + c.image_path;
+    // A plain file name in the scene folder, or absolute (`prix convert navsim` references the
+    // sensor blobs where they are instead of copying them; docs/security.md).
+    if (c.image_path[0] != '/') c.image_path = join_under(sd, c.image_path, path, "cameras." + c.name + ".image_path");
     if (!load_images) continue;
     RgbImage img = read_image_rgb(c.image_path);  // strict: a corrupt JPEG is an error, never half-grey
     if (img.width != c.width || img.height != c.height)
@@ -57,7 +66,9 @@ FolderSource::FolderSource(std::string dir) : dir_(std::move(dir)) {
     throw FileError(dir_, fs::exists(dir_) ? "not a prix dataset (no manifest.json)" : "no such dataset folder");
 }
 
-bool FolderSource::has(const std::string& token) const { return file_exists(scene_dir(dir_, token) + "/scene.json"); }
+bool FolderSource::has(const std::string& token) const {
+  return is_plain_name(token) && file_exists(scene_dir(dir_, token) + "/scene.json");
+}
 
 namespace {
 const std::string kTwoStageSuffix = "_two_stage";
@@ -95,7 +106,8 @@ TwoStageGroup read_group(const std::string& dir, const std::string& token) {
     throw FileError(path, std::string("not a two-stage mapping: ") + e.what());
   }
   auto valid = [&](const std::string& t, size_t len, const char* what) {
-    if (t.size() != len || t.find_first_of("/\\.") != std::string::npos)
+    check_plain_name(t, path, std::string(what) + " token");
+    if (t.size() != len)
       throw FileError(path, std::string(what) + " token '" + t + "' must have " + std::to_string(len) + " characters");
   };
   valid(g.prev, token.size(), "previous-frame");
@@ -105,6 +117,7 @@ TwoStageGroup read_group(const std::string& dir, const std::string& token) {
 }  // namespace
 
 std::vector<std::string> FolderSource::tokens(const std::string& split) const {
+  check_plain_name(split, dir_, "split");
   if (ends_with(split, kTwoStageSuffix) && !file_exists(dir_ + "/splits/" + split + ".txt")) {
     std::vector<std::string> out;
     for (auto& g : two_stage_groups(split.substr(0, split.size() - kTwoStageSuffix.size()))) {

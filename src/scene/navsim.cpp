@@ -10,6 +10,7 @@
 #include "prix/core/atomic_file.h"
 #include "prix/core/error.h"
 #include "prix/core/image_io.h"
+#include "prix/core/safe_name.h"
 #include "prix/scene/nuplan_map.h"
 
 namespace prix::scene {
@@ -93,6 +94,8 @@ Scene navsim_scene(const std::vector<NavsimFrame>& frames, int start, const Navs
                                   ", the log has " + std::to_string(frames.size()));
   const NavsimFrame& cur = frames[start + h];
   auto fail = [&](const std::string& what) -> void { throw FileError(log_path, "scene " + cur.token + ": " + what); };
+  // The token names the scene's folder in a converted dataset and its files in caches.
+  check_plain_name(cur.token, log_path, "frame " + std::to_string(start + h) + ": token");
   Scene sc;
   sc.token = cur.token;
   sc.log_name = cur.log_name;
@@ -183,7 +186,8 @@ Scene navsim_scene(const std::vector<NavsimFrame>& frames, int start, const Navs
     const Rigid3 cam_to_ego = sensor_to_lidar.then(lidar_to_ego);
     std::copy(std::begin(cam_to_ego.rotation), std::end(cam_to_ego.rotation), cam.rotation);
     std::copy(std::begin(cam_to_ego.translation), std::end(cam_to_ego.translation), cam.translation);
-    cam.image_path = blobs_dir + "/" + info->data_path;
+    // Inside the blobs folder, symlinks included: a data_path of ../../etc/passwd is refused.
+    cam.image_path = resolve_under(blobs_dir, info->data_path, log_path, "scene " + cur.token + ": cams." + channel + ".data_path");
     if (with_images) {
       if (!file_exists(cam.image_path)) throw FileError(cam.image_path, "missing " + std::string(channel) + " image of scene " + cur.token);
       RgbImage img = read_image_rgb(cam.image_path);

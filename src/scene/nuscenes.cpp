@@ -8,12 +8,14 @@
 #include <functional>
 #include <limits>
 #include <nlohmann/json.hpp>
+#include <sstream>
 #include <unordered_map>
 #include <unordered_set>
 
 #include "prix/core/atomic_file.h"
 #include "prix/core/error.h"
 #include "prix/core/image_io.h"
+#include "prix/core/safe_name.h"
 
 namespace prix::scene {
 
@@ -235,9 +237,26 @@ struct NuscTables {
 
 namespace {
 std::string S(const json& r, const char* k) { return r.at(k).get<std::string>(); }
+// Every number the reader keeps is bounded: nuScenes' global frame spans a few km, boxes and
+// quaternion parts are small, so |x| <= 1e7 is generous; a pose of 1e308 (or one that overflowed
+// to inf while parsing) made plausible-looking metrics out of overflowed arithmetic.
+constexpr double kMaxAbsValue = 1e7;
+void check_bounded(const std::vector<double>& v, const char* k) {
+  for (double x : v)
+    if (!std::isfinite(x) || std::fabs(x) > kMaxAbsValue) {
+      std::ostringstream os;
+      os << k << " must hold finite numbers within +-1e7, not " << x;
+      throw Error(os.str());
+    }
+}
 std::vector<double> V(const json& r, const char* k, size_t n) {
   auto v = r.at(k).get<std::vector<double>>();
   if (v.size() != n) throw Error(std::string(k) + " must hold " + std::to_string(n) + " numbers");
+  check_bounded(v, k);
+  if (n == 4 && std::string(k) == "rotation") {  // a [w, x, y, z] unit quaternion
+    const double norm = std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2] + v[3] * v[3]);
+    if (std::fabs(norm - 1) > 0.01) throw Error("rotation must be a unit quaternion, its norm is " + std::to_string(norm));
+  }
   return v;
 }
 // An integer field in [lo, hi] (nlohmann's get<int64_t> casts a float as it is: UB past int64).
@@ -293,6 +312,7 @@ void NuscenesSource::open(const NuscenesTableBytes* tables) {
     for (auto& row : k)
       for (auto& x : row) c.K.push_back(x.get<double>());
     if (!c.K.empty() && c.K.size() != 9) throw Error("camera_intrinsic must be 3x3");
+    check_bounded(c.K, "camera_intrinsic");
     T.cs[tok] = std::move(c);
   });
   std::unordered_set<std::string> wanted{kCams, kCams + 6};
@@ -511,6 +531,7 @@ const NuscenesSource::CanData& NuscenesSource::can_of(const std::string& scene_n
   auto it = can_.find(scene_name);
   if (it != can_.end()) return *it->second;
   auto d = std::make_shared<CanData>();
+  check_plain_name(scene_name, t_->table("scene"), "scene name");  // names the CAN bus files
   d->pose_file = root_ + "/can_bus/" + scene_name + "_pose.json";
   d->steer_file = root_ + "/can_bus/" + scene_name + "_steeranglefeedback.json";
   if (file_exists(d->pose_file)) {
@@ -522,6 +543,7 @@ const NuscenesSource::CanData& NuscenesSource::can_of(const std::string& scene_n
         auto a = m.at("accel").get<std::vector<double>>(), rr = m.at("rotation_rate").get<std::vector<double>>(),
              ve = m.at("vel").get<std::vector<double>>();
         if (a.size() != 3 || rr.size() != 3 || ve.size() != 3) throw Error("accel, rotation_rate and vel must hold 3 numbers");
+        check_bounded(a, "accel"), check_bounded(rr, "rotation_rate"), check_bounded(ve, "vel");
         for (int i = 0; i < 3; ++i) v[i] = a[i], v[3 + i] = rr[i], v[6 + i] = ve[i];
         p.push_back({utime(m, "utime"), v});
       } catch (const std::exception& e) {
@@ -535,7 +557,9 @@ const NuscenesSource::CanData& NuscenesSource::can_of(const std::string& scene_n
     std::vector<std::pair<int64_t, double>> s;
     for (auto& m : read_can_list(d->steer_file)) {
       try {
-        s.push_back({utime(m, "utime"), m.at("value").get<double>()});
+        const double value = m.at("value").get<double>();
+        check_bounded({value}, "value");
+        s.push_back({utime(m, "utime"), value});
       } catch (const std::exception& e) {
         throw FileError(d->steer_file, std::string("bad steeranglefeedback message: ") + e.what());
       }
@@ -552,6 +576,8 @@ Scene NuscenesSource::load(const std::string& token, bool with_images) const {
   const NuscTables& T = *t_;
   auto sit = T.sample_idx.find(token);
   if (sit == T.sample_idx.end()) throw Error(name() + ": no sample (keyframe) '" + token + "'");
+  // The sample token names the scene's folder in a converted dataset.
+  check_plain_name(token, T.table("sample"), "sample token");
   const auto& cur = T.samples[sit->second];
   const auto& sc = T.scenes[cur.scene];
   const int n = (int)sc.samples.size();
@@ -661,7 +687,8 @@ Scene NuscenesSource::load(const std::string& token, bool with_images) const {
     const Rigid3 X = c.T.then(ego_of(d)).then(ego_lidar_inv);
     std::copy(X.rotation, X.rotation + 9, cam.rotation);
     std::copy(X.translation, X.translation + 3, cam.translation);
-    cam.image_path = root_ + "/" + d.filename;
+    // Inside the nuScenes root, symlinks included: a filename of ../../etc/hostname is refused.
+    cam.image_path = resolve_under(root_, d.filename, T.table("sample_data"), "record " + d.token + ": filename");
     if (with_images) {
       if (!file_exists(cam.image_path))
         throw FileError(cam.image_path, "missing image of " + std::string(ch) + " for sample " + token + " (sample_data " + d.token + ")");
