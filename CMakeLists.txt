@@ -141,7 +141,7 @@ endforeach()
 # the model and is loaded (dlopen) only by command lines that need it, because loading LibTorch's
 # ~290 shared libraries costs every call 1.3-1.6 s. A new verb file goes into one of the lists.
 set(PRIX_APP_DIR ${PROJECT_SOURCE_DIR}/apps/prix)
-set(PRIX_LIGHT_VERBS world convert eval show)
+set(PRIX_LIGHT_VERBS world convert eval show drive)
 set(PRIX_TENSOR_VERBS anchors bench demo forward plan train weights)
 set(PRIX_LIGHT_SRC ${PRIX_APP_DIR}/main.cpp ${PRIX_APP_DIR}/verb.cpp ${PRIX_APP_DIR}/tensor_module.cpp)
 foreach(v ${PRIX_LIGHT_VERBS})

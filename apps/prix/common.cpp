@@ -6,9 +6,6 @@
 
 #include "prix/core/atomic_file.h"
 #include "prix/core/error.h"
-#include "prix/data/loader.h"
-#include "prix/infer/batch_predict.h"
-#include "prix/infer/planner.h"
 #include "prix/model/weights.h"
 #include "prix/torchutil/runtime.h"
 
@@ -61,20 +58,5 @@ model::DrivingModel make_model(const std::string& config_arg, const std::string&
 }
 
 int setup_threads(int threads) { return set_threads(threads); }
-
-std::map<std::string, std::vector<geom::Pose2>> checkpoint_trajectories(const std::string& weights, scene::SceneSourcePtr source,
-                                                                        const std::string& split, int threads, bool progress,
-                                                                        bool oracle_mode, int denoising_steps) {
-  set_threads(threads);
-  auto cfg = infer::config_from_weights(weights);
-  auto m = model::create_model(cfg);
-  model::load_weights(weights, *m);
-  data::SceneDataset ds(std::move(source), split, infer::feature_spec_for(cfg), m->reads_camera());
-  infer::PredictOptions po;
-  po.progress = progress;
-  po.oracle_mode = oracle_mode;
-  po.denoising_steps = denoising_steps;
-  return infer::predict_dataset(m, ds, po);
-}
 
 }  // namespace prix::app

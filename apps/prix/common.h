@@ -23,12 +23,6 @@ std::string resolve_config(const std::string& rel);
 // Builds the model from a config (and weights, if given), in eval mode, with `threads` set.
 model::DrivingModel make_model(const std::string& config_arg, const std::string& weights, model::ModelConfig* cfg_out);
 
-// Plans every scene of a split with a trained model (weights/checkpoint with
-// model_config metadata): token -> trajectory, for `prix eval --agent checkpoint:W`.
-std::map<std::string, std::vector<geom::Pose2>> checkpoint_trajectories(const std::string& weights, scene::SceneSourcePtr source,
-                                                                        const std::string& split, int threads, bool progress,
-                                                                        bool oracle_mode = false, int denoising_steps = 2);
-
 // Sets torch's intra-op threads (<= 0: all cores) and returns the count.
 int setup_threads(int threads);
 

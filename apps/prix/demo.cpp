@@ -17,12 +17,11 @@
 #include "prix/core/log.h"
 #include "prix/data/builders.h"
 #include "prix/data/source_spec.h"
+#include "prix/eval/agent.h"
 #include "prix/eval/curation.h"
+#include "prix/eval/drive_runner.h"
 #include "prix/eval/paired_margin.h"
 #include "prix/eval/runner.h"
-#include "prix/infer/batch_predict.h"
-#include "prix/infer/planner.h"
-#include "prix/model/weights.h"
 #include "prix/report/report.h"
 #include "prix/torchutil/runtime.h"
 #include "prix/train/anchors.h"
@@ -50,6 +49,9 @@ using Clock = std::chrono::steady_clock;
 // generation and scoring (~40 s more here).
 constexpr int kDemoScenes = 1800;
 constexpr double kDemoValFraction = 0.055, kDemoTestFraction = 0.50;
+// The closed-loop table: the first test scenes, each driven 15 s (docs/closed-loop.md, "The
+// demo's table" gives the cost per agent).
+constexpr int kDemoDriveScenes = 150, kQuickDriveScenes = 6;
 
 struct Opts {
   std::string out;
@@ -68,6 +70,76 @@ nlohmann::ordered_json agent_summary(const std::vector<eval::SceneResult>& res) 
   j["scenes"] = sum.valid;
   j["invalid"] = sum.invalid;
   return j;
+}
+
+// summary.json's "closed_loop": per agent the drive summary, prix-tiny's margins over the others
+// (CLS and Driving Score, paired by scene, with their standard errors) and the same per scenario kind.
+nlohmann::ordered_json closed_loop_summary(const std::vector<std::pair<std::string, std::vector<eval::RouteResult>>>& driven) {
+  nlohmann::ordered_json j;
+  std::map<std::string, const std::vector<eval::RouteResult>*> by;
+  for (auto& [a, routes] : driven) {
+    by[a] = &routes;
+    j["agents"][a] = nlohmann::ordered_json::parse(eval::drive_summary_json(eval::summarize_routes(routes)));
+  }
+  auto margin = [](const std::vector<eval::RouteResult>& x, const std::vector<eval::RouteResult>& y, bool cls) {
+    std::vector<double> d;
+    for (size_t i = 0; i < x.size() && i < y.size(); ++i)
+      d.push_back(cls ? x[i].cls() - y[i].cls() : x[i].driving_score() - y[i].driving_score());
+    return eval::paired_margin_of_differences(d);
+  };
+  for (auto& [a, routes] : driven) {
+    if (a == "prix-tiny") continue;
+    const auto c = margin(*by["prix-tiny"], routes, true), d = margin(*by["prix-tiny"], routes, false);
+    j["margins"]["prix-tiny - " + a] = {{"cls", c.mean}, {"cls_se", c.se}, {"driving_score", d.mean}, {"driving_score_se", d.se},
+                                        {"scenes", c.scenes}};
+  }
+  std::map<std::string, std::map<std::string, std::vector<eval::RouteResult>>> kinds;
+  for (auto& [a, routes] : driven)
+    for (auto& r : routes) kinds[r.scenario][a].push_back(r);
+  for (auto& [kind, per] : kinds)
+    for (auto& [a, routes] : per) {
+      const auto s = eval::summarize_routes(routes);
+      j["by_kind"][kind][a] = {{"cls", s.cls}, {"driving_score", s.driving_score}, {"scenes", s.routes}};
+    }
+  return j;
+}
+
+// The closed-loop table of summary.md.
+std::string closed_loop_markdown(const nlohmann::ordered_json& cl) {
+  std::string md = "\n### Closed loop (15 s per scene at 2 Hz replanning, reactive traffic; docs/closed-loop.md)\n\n"
+                   "| agent | CLS-R | Driving Score | success % | route completion % | comfort % | collisions | red lights | off road |\n"
+                   "|---|---|---|---|---|---|---|---|---|\n";
+  char buf[512];
+  for (auto& [a, j] : cl["agents"].items()) {
+    auto inf = [&](const char* k) { return j["infractions"].contains(k) ? j["infractions"][k].get<int>() : 0; };
+    const int coll = inf("collision_vehicle") + inf("collision_pedestrian") + inf("collision_bicycle") + inf("collision_static");
+    std::snprintf(buf, sizeof buf, "| %s | %.1f | %.1f | %.1f | %.1f | %.1f | %d | %d | %d |\n", a.c_str(), j["cls"].get<double>(),
+                  j["driving_score"].get<double>(), j["success_rate"].get<double>(), j["route_completion"].get<double>(),
+                  j["comfort"].get<double>(), coll, inf("red_light"), inf("off_road"));
+    md += buf;
+  }
+  md += "\nprix-tiny's closed-loop margin (paired by scene, ± standard error):";
+  for (auto& [k, m] : cl["margins"].items()) {
+    std::snprintf(buf, sizeof buf, " %s: CLS %+.1f ± %.1f, DS %+.1f ± %.1f;", k.substr(std::string("prix-tiny - ").size()).c_str(),
+                  m["cls"].get<double>(), m["cls_se"].get<double>(), m["driving_score"].get<double>(),
+                  m["driving_score_se"].get<double>());
+    md += buf;
+  }
+  md += "\n\n| kind | scenes | prix-tiny CLS / DS | ego-status-mlp CLS / DS | constant-velocity CLS / DS | pdm-closed CLS / DS |\n"
+        "|---|---|---|---|---|---|\n";
+  for (auto& [kind, per] : cl["by_kind"].items()) {
+    md += "| " + kind + " | " + std::to_string(per.begin().value()["scenes"].get<int>()) + " |";
+    for (const char* a : {"prix-tiny", "ego-status-mlp", "constant-velocity", "pdm-closed"}) {
+      if (!per.contains(a)) {
+        md += " - |";
+        continue;
+      }
+      std::snprintf(buf, sizeof buf, " %.1f / %.1f |", per[a]["cls"].get<double>(), per[a]["driving_score"].get<double>());
+      md += buf;
+    }
+    md += "\n";
+  }
+  return md;
 }
 
 // Camera view with trajectories above the BEV picture of the same scene.
@@ -202,17 +274,17 @@ prix::app::Verb v("demo", prix::app::tensor_verb_help("demo"), [](CLI::App& sub)
     // 4. plan the test split with both models, score every agent
     set_threads(threads);
     const auto tokens = source->tokens("test");
+    // The four agents through the one Agent interface, as `prix eval --agent` builds them.
+    eval::AgentOptions agent_opt;
+    agent_opt.threads = threads;
+    agent_opt.progress = false;
+    std::map<std::string, eval::AgentPtr> agents_by_name = {
+        {"prix-tiny", eval::parse_agent("checkpoint:" + runs["prix-tiny"].final_weights, agent_opt)},
+        {"ego-status-mlp", eval::parse_agent("checkpoint:" + runs["ego-status-mlp"].final_weights, agent_opt)},
+        {"constant-velocity", eval::parse_agent("constant-velocity")},
+        {"expert", eval::parse_agent("expert")}};
     std::map<std::string, Trajs> planned;
-    for (auto& name : {"prix-tiny", "ego-status-mlp"}) {
-      auto w = runs[name].final_weights;
-      auto cfg = infer::config_from_weights(w);
-      auto m = model::create_model(cfg);
-      model::load_weights(w, *m);
-      data::SceneDataset ds(source, "test", infer::feature_spec_for(cfg), m->reads_camera());
-      infer::PredictOptions po;
-      po.progress = false;
-      planned[name] = infer::predict_dataset(m, ds, po);
-    }
+    for (auto& name : {"prix-tiny", "ego-status-mlp"}) planned[name] = agents_by_name[name]->plan_split(source, "test");
     nlohmann::ordered_json summary;
     summary["agents"] = nlohmann::ordered_json::object();
     std::map<std::string, std::vector<eval::SceneResult>> scored;  // agent -> per-scene results
@@ -222,15 +294,9 @@ prix::app::Verb v("demo", prix::app::tensor_verb_help("demo"), [](CLI::App& sub)
     ro.threads = threads;
     ro.progress = false;
     for (std::string agent : {"prix-tiny", "ego-status-mlp", "constant-velocity", "expert"}) {
-      eval::AgentFn fn;
-      if (planned.count(agent)) {
-        const Trajs* t = &planned[agent];
-        fn = [t](const scene::Scene& s, const eval::SceneScorer&) { return t->at(s.token); };
-      } else if (agent == "expert") {
-        fn = [](const scene::Scene& s, const eval::SceneScorer&) { return eval::expert_trajectory(s); };
-      } else {
-        fn = [](const scene::Scene& s, const eval::SceneScorer&) { return eval::constant_velocity_trajectory(s); };
-      }
+      const eval::AgentFn fn = planned.count(agent)
+                                   ? eval::planned_function(std::make_shared<const Trajs>(planned[agent]), agent)
+                                   : eval::scoring_function(agents_by_name[agent]);
       auto te = Clock::now();
       auto res = eval::score_scenes(tokens.size(), [&](size_t i) {
         auto s = source->load(tokens[i], false);
@@ -257,6 +323,31 @@ prix::app::Verb v("demo", prix::app::tensor_verb_help("demo"), [](CLI::App& sub)
       summary["margins"]["prix-tiny - " + other] = {{"PDMS", 100.0 * m.mean}, {"se", 100.0 * m.se}, {"scenes", m.scenes}};
     }
     lap("score");
+    // 5. closed loop: the same agents, plus pdm-closed, drive the first test scenes for 15 s
+    // (docs/closed-loop.md); their plans move the ego, the world answers, the cameras follow.
+    nlohmann::ordered_json closed;
+    {
+      const auto wcfg = eval::world_config_of_dataset(world);
+      const size_t n = std::min(tokens.size(), (size_t)(o->quick ? kQuickDriveScenes : kDemoDriveScenes));
+      const std::vector<std::string> drive_tokens(tokens.begin(), tokens.begin() + (long)n);
+      agents_by_name["pdm-closed"] = eval::parse_agent("pdm-closed");
+      eval::DriveRunOptions dro;
+      dro.threads = threads;
+      dro.progress = false;
+      std::vector<std::pair<std::string, std::vector<eval::RouteResult>>> driven;
+      for (std::string a : {"prix-tiny", "ego-status-mlp", "constant-velocity", "pdm-closed"}) {
+        dro.routes_dir = out + "/drive/routes/" + a;
+        fs::remove_all(dro.routes_dir);
+        driven.push_back({a, eval::drive_split(wcfg, drive_tokens, *agents_by_name[a], dro)});
+      }
+      eval::write_drive_outputs(out + "/drive", driven, {source->name(), "test", dro.drive});
+      closed = closed_loop_summary(driven);
+      summary["closed_loop"] = closed["agents"];  // keyed by the agent names of "agents"
+      summary["closed_loop_margins"] = closed["margins"];
+      summary["closed_loop_by_kind"] = closed["by_kind"];
+      summary["closed_loop_scenes"] = n;
+    }
+    lap("closed loop");
     // 5. pictures: planned vs expert on camera + BEV for a few test scenes of different kinds
     make_dirs(out + "/pictures");
     std::vector<std::string> pictures;
@@ -345,6 +436,7 @@ prix::app::Verb v("demo", prix::app::tensor_verb_help("demo"), [](CLI::App& sub)
       }
       md += "\n";
     }
+    md += closed_loop_markdown(closed);
     std::snprintf(buf, sizeof buf, "\nWall time %.0f s on %d threads.\n\n", wall, threads);
     md += buf;
     md += "## Training\n\n![prix-tiny losses](runs/prix-tiny/loss_curves.png)\n\n![ego-status MLP losses](runs/ego-status-mlp/loss_curves.png)\n\n";

@@ -23,6 +23,7 @@ namespace {
 namespace fs = std::filesystem;
 using namespace prix;
 using namespace prix::eval;
+using prix::eval::AgentFrame;
 
 struct Opts {
   std::string cases, data, split = "test", agent, metric, out, traffic;  // traffic "": the mode's default
@@ -39,36 +40,37 @@ struct Opts {
   SubmissionMeta meta;
 };
 
-// An agent that needs only the scene (not the scorer), so it can also plan scenes the scorer
-// refuses (a test split without a logged future) for the submission. Null for pdm-closed.
-using ScenePlan = std::function<std::vector<geom::Pose2>(const scene::Scene&)>;
-
-ScenePlan scene_plan(const std::string& name) {
-  if (name == "expert") return [](const scene::Scene& s) { return expert_trajectory(s); };
-  if (name == "constant-velocity") return [](const scene::Scene& s) { return constant_velocity_trajectory(s); };
-  if (name == "pdm-closed") return nullptr;
-  if (!fs::exists(name))
-    throw Error("unknown agent '" + name + "': use case, expert, constant-velocity, pdm-closed or an existing trajectories file");
-  auto trajs = std::make_shared<std::map<std::string, std::vector<geom::Pose2>>>(read_trajectories_file(name));
-  return [trajs, name](const scene::Scene& s) {
-    auto it = trajs->find(s.token);
-    if (it == trajs->end()) throw Error(name + ": no trajectory for scene " + s.token);
-    return it->second;
-  };
-}
-
-AgentFn make_agent(const std::string& name, bool cases_mode) {
-  if (name.empty() || name == "case") {
-    if (!cases_mode) throw Error("--agent is required with --data (expert, constant-velocity, pdm-closed or a trajectories file)");
-    return [](const scene::Scene& s, const SceneScorer&) {
-      if (s.trajectory.empty()) throw Error("case " + s.token + " carries no trajectory");
-      return s.trajectory;
-    };
+// Golden cases carry their own trajectory (`--agent case`, the default with --cases).
+class CaseAgent final : public Agent {
+ public:
+  std::string name() const override { return "case"; }
+  AgentInputs inputs() const override { return AgentInputs::Privileged; }
+  Plan plan(const AgentFrame& f) override {
+    if (f.scene->trajectory.empty()) throw Error("case " + f.scene->token + " carries no trajectory");
+    return f.scene->trajectory;
   }
-  if (name == "pdm-closed") return [](const scene::Scene&, const SceneScorer& sc) { return pdm_closed_trajectory(sc); };
-  ScenePlan plan = scene_plan(name);
-  return [plan](const scene::Scene& s, const SceneScorer&) { return plan(s); };
+};
+
+AgentOptions agent_options(const Opts& o) {
+  AgentOptions a;
+  a.threads = o.threads;
+  a.progress = !o.no_progress;
+  a.oracle_mode = o.oracle_mode;
+  a.denoising_steps = o.denoising_steps;
+  return a;
 }
+
+AgentPtr make_agent(const Opts& o, bool cases_mode) {
+  if (o.agent.empty() || o.agent == "case") {
+    if (!cases_mode) throw Error(std::string("--agent is required with --data: ") + agent_spec_forms());
+    return std::make_shared<CaseAgent>();
+  }
+  return parse_agent(o.agent, agent_options(o));
+}
+
+// The agent's plan of a scene without a scorer, for the submission's scenes the scorer refused (a
+// test split without a logged future). Null for pdm-closed, which plans from the scorer's cache.
+using ScenePlan = std::function<Plan(const scene::Scene&)>;
 
 // What the agent planned per scene token, for --submission.
 struct Planned {
@@ -159,7 +161,8 @@ int report_invalid(const std::vector<SceneResult>& res, bool allow_invalid) {
 }
 
 // DIR/report.html (docs/eval.md): the page a researcher opens first.
-void write_report(const Opts& o, const std::vector<SceneResult>& res, const AgentFn& agent, ScorerVersion version,
+void write_report(const Opts& o, const std::vector<SceneResult>& res, const std::string& agent_name, const AgentFn& agent,
+                  ScorerVersion version,
                   std::vector<std::pair<std::string, std::string>> meta, const std::vector<report::SceneInfo>& info,
                   std::function<scene::Scene(size_t)> load) {
   if (o.no_report) return;
@@ -167,9 +170,7 @@ void write_report(const Opts& o, const std::vector<SceneResult>& res, const Agen
   in.title = "prix eval";
   in.version = version;
   in.meta = std::move(meta);
-  std::string name = o.agent.empty() ? "case" : o.agent;
-  if (name.rfind("checkpoint:", 0) == 0) name = "checkpoint " + fs::path(name.substr(11)).filename().string();
-  in.agents = {{name, &res, agent}};
+  in.agents = {{agent_name, &res, agent}};
   in.scenes = info;
   in.load_scene = std::move(load);
   auto st = report::write_html_report(o.out, in, o.report);
@@ -186,28 +187,23 @@ int eval_nuscenes_data(const Opts& o) {
   const std::string& agent = o.agent;
   if (agent.empty() || agent == "pdm-closed" || agent == "case")
     throw Error("--metric nuscenes with --data needs --agent expert, constant-velocity, checkpoint:WEIGHTS or a trajectories file");
-  std::shared_ptr<std::map<std::string, std::vector<geom::Pose2>>> trajs;
-  if (agent.rfind("checkpoint:", 0) == 0) {
-    trajs = std::make_shared<std::map<std::string, std::vector<geom::Pose2>>>(
-        app::tensor_api().checkpoint_trajectories(agent.substr(11), source, o.split, o.threads, !o.no_progress, o.oracle_mode,
-                                                  o.denoising_steps));
-  } else if (agent != "expert" && agent != "constant-velocity") {
-    if (!fs::exists(agent))
-      throw Error("unknown agent '" + agent + "': use expert, constant-velocity, checkpoint:WEIGHTS or an existing trajectories file");
-    trajs = std::make_shared<std::map<std::string, std::vector<geom::Pose2>>>(read_trajectories_file(agent));
-  }
+  // The expert is the logged LIDAR_TOP future itself (spec nuscenes.md), not a rear-axle plan.
+  AgentPtr planner = agent == "expert" ? nullptr : parse_agent(agent, agent_options(o));
+  std::shared_ptr<const std::map<std::string, Plan>> planned;
+  if (planner && planner->prefers_split())
+    planned = std::make_shared<const std::map<std::string, Plan>>(planner->plan_split(source, o.split));
   std::vector<NuscCase> cases;
   for (auto& id : ids) {
     const scene::Scene s = source->load(id, false);
     std::vector<geom::Vec2> pred;
-    if (agent == "expert") {
+    if (!planner) {
       pred = s.lidar_future;
-    } else if (agent == "constant-velocity") {
-      pred = plan_in_lidar_frame(s, constant_velocity_trajectory(s));
-    } else {
-      auto it = trajs->find(id);
-      if (it == trajs->end()) throw Error(agent + ": no trajectory for scene " + id);
+    } else if (planned) {
+      auto it = planned->find(id);
+      if (it == planned->end()) throw Error(planner->name() + ": no trajectory for scene " + id);
       pred = plan_in_lidar_frame(s, it->second);
+    } else {
+      pred = plan_in_lidar_frame(s, planner->plan({&s, nullptr}));
     }
     cases.push_back(nusc_case_from_scene(s, pred));
   }
@@ -327,7 +323,7 @@ prix::app::Verb v("eval", "score agents with PDMS / EPDMS / nuScenes", [](CLI::A
     } else if (!o->submission_format.empty()) {
       throw Error("--submission-format needs --submission FILE");
     }
-    if (o->denoising_steps_opt->count() > 0 && o->agent.rfind("checkpoint:", 0) != 0)
+    if (o->denoising_steps_opt->count() > 0 && !is_checkpoint_spec(o->agent))
       throw Error("--denoising-steps applies to a trained model: it needs --agent checkpoint:WEIGHTS");
     auto t0 = std::chrono::steady_clock::now();
     if (!o->cases.empty()) {
@@ -359,13 +355,14 @@ prix::app::Verb v("eval", "score agents with PDMS / EPDMS / nuScenes", [](CLI::A
         std::printf("nuscenes: %zu cases -> %s\n", nus.size(), (nav.empty() ? o->out : o->out + "/nuscenes").c_str());
       }
       if (!nav.empty() && o->metric != "nuscenes") {
-        AgentFn agent = make_agent(o->agent, true);
+        const AgentPtr planner = make_agent(*o, true);
+        const AgentFn agent = scoring_function(planner);
         auto res = score_scenes(nav.size(), [&](size_t i) { return nav[i].scene; }, agent, opt);
         double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
         write_navsim_report(o->out, res, opt, {{"cases", o->cases}, {"agent", o->agent.empty() ? "case" : o->agent}}, wall);
         std::vector<report::SceneInfo> info;
         for (auto& c : nav) info.push_back({c.scene.scenario, c.scene.weather});
-        write_report(*o, res, agent, opt.version,
+        write_report(*o, res, planner->name(), agent, opt.version,
                      {{"dataset", "golden cases " + o->cases}, {"agent", o->agent.empty() ? "case" : o->agent},
                       {"seed", std::to_string(o->report.seed) + " (picture sample)"}},
                      info, [&](size_t i) { return nav[i].scene; });
@@ -388,24 +385,20 @@ prix::app::Verb v("eval", "score agents with PDMS / EPDMS / nuScenes", [](CLI::A
       if (groups.empty()) throw Error("--two-stage: split '" + o->split + "' of " + source->name() + " has no scenes");
       o->split += "_two_stage";
     }
+    const AgentPtr planner = make_agent(*o, false);
     AgentFn agent;
     ScenePlan plan;
-    if (o->agent.rfind("checkpoint:", 0) == 0) {
-      // A trained model: plan every scene of the split first (batched), then score.
-      auto trajs = std::make_shared<std::map<std::string, std::vector<geom::Pose2>>>(
-          app::tensor_api().checkpoint_trajectories(o->agent.substr(11), source, o->split, o->threads, !o->no_progress,
-                                        o->oracle_mode, o->denoising_steps));
-      plan = [trajs](const scene::Scene& s) {
-        auto it = trajs->find(s.token);
-        if (it == trajs->end()) throw Error("checkpoint agent: no trajectory for scene " + s.token);
+    if (planner->prefers_split()) {  // a trained model: plan every scene of the split first (batched), then score
+      auto planned_split = std::make_shared<const std::map<std::string, Plan>>(planner->plan_split(source, o->split));
+      agent = planned_function(planned_split, planner->name());
+      plan = [planned_split, name = planner->name()](const scene::Scene& s) {
+        auto it = planned_split->find(s.token);
+        if (it == planned_split->end()) throw Error(name + ": no trajectory for scene " + s.token);
         return it->second;
       };
-      agent = [plan](const scene::Scene& s, const SceneScorer&) { return plan(s); };
-    } else if (o->agent.empty() || o->agent == "case" || o->agent == "pdm-closed") {
-      agent = make_agent(o->agent, false);
     } else {
-      plan = scene_plan(o->agent);
-      agent = [plan](const scene::Scene& s, const SceneScorer&) { return plan(s); };
+      agent = scoring_function(planner);
+      if (o->agent != "pdm-closed") plan = [planner](const scene::Scene& s) { return planner->plan({&s, nullptr}); };
     }
     auto planned = std::make_shared<Planned>();
     if (!o->submission.empty()) agent = recording(agent, planned);
@@ -434,7 +427,7 @@ prix::app::Verb v("eval", "score agents with PDMS / EPDMS / nuScenes", [](CLI::A
     double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     if (!o->submission.empty()) extra["submission"] = o->submission;
     write_navsim_report(o->out, res, opt, extra, wall);
-    write_report(*o, res, agent, opt.version,
+    write_report(*o, res, planner->name(), agent, opt.version,
                  {{"dataset", source->name()}, {"split", o->split}, {"agent", o->agent},
                   {"seed", std::to_string(o->report.seed) + " (picture sample)"}},
                  info, [&](size_t i) { return source->load(ids[i], true); });

@@ -8,6 +8,7 @@
 
 #include "prix/core/build_info.h"
 #include "prix/core/error.h"
+#include "prix/eval/agent.h"
 #include "tensor_module.h"
 #include "verb.h"
 
@@ -31,6 +32,10 @@ int main(int argc, char** argv) {
     if (!std::getenv("OPENBLAS_THREAD_TIMEOUT")) reexec |= ::setenv("OPENBLAS_THREAD_TIMEOUT", "4", 1) == 0;
     if (reexec) ::execv("/proc/self/exe", argv);  // only returns on failure: carry on as we are
   }
+  // `--agent checkpoint:W` in a light verb (eval, drive) loads the tensor module on first use.
+  prix::eval::set_checkpoint_agent_factory([](const std::string& weights, const prix::eval::AgentOptions& opt) {
+    return tensor_api().make_checkpoint_agent(weights, opt);
+  });
   CLI::App app{"prix: the PRIX camera-only driving planner (C++/LibTorch)"};
   app.require_subcommand(1);
   app.set_version_flag("--version", std::string("prix 0.1.0 (git ") + prix::build_git_revision() + ")");
@@ -48,6 +53,11 @@ int main(int argc, char** argv) {
     return 1;
   }
   std::sort(vs.begin(), vs.end(), [](const VerbInfo& a, const VerbInfo& b) { return a.name < b.name; });
+  const std::string unknown = unknown_verb_message(argc, argv, vs);
+  if (!unknown.empty()) {
+    std::fprintf(stderr, "prix: error: %s\n", unknown.c_str());
+    return 2;
+  }
   std::vector<std::pair<CLI::App*, std::function<int()>>> runs;
   for (auto& v : vs) {
     CLI::App* sub = app.add_subcommand(v.name, v.help);
@@ -62,10 +72,7 @@ int main(int argc, char** argv) {
     for (auto& [sub, run] : runs)
       if (sub->parsed()) return run();
   } catch (const std::exception& e) {
-    std::string msg = e.what();
-    for (auto& ch : msg)
-      if (ch == '\n') ch = ' ';
-    std::fprintf(stderr, "prix: error: %s\n", msg.c_str());
+    std::fprintf(stderr, "prix: error: %s\n", one_printable_line(e.what()).c_str());
     return 1;
   }
   return 0;

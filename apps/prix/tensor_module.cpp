@@ -19,10 +19,10 @@ bool needs_tensors(int argc, char** argv) {
   const std::string v = argv[verb];
   for (auto& [name, help] : tensor_verb_table())
     if (v == name) return true;
-  if (v != "eval") return false;
-  // eval runs the model only for a checkpoint agent (`checkpoint:W`; a .safetensors FILE agent
-  // is a trajectories file).
-  auto is_model = [](const std::string& a) { return a.rfind("checkpoint:", 0) == 0; };
+  if (v != "eval" && v != "drive") return false;
+  // eval and drive run the model only for a checkpoint agent (`checkpoint:W`; a .safetensors FILE
+  // agent is a trajectories file).
+  auto is_model = [](const std::string& a) { return eval::is_checkpoint_spec(a); };
   for (int i = verb + 1; i < argc; ++i) {
     const std::string a = argv[i];
     if (a == "--agent" && i + 1 < argc && is_model(argv[i + 1])) return true;

@@ -9,6 +9,7 @@
 #include <utility>
 #include <vector>
 
+#include "prix/eval/agent.h"
 #include "prix/geom/types.h"
 #include "prix/scene/source.h"
 #include "verb.h"
@@ -20,14 +21,11 @@ namespace prix::app {
 struct TensorApi {
   int abi = 0;  // kTensorAbi of the module's build
   std::vector<VerbInfo> verbs;
-  // Plans every scene of a split with a trained model: token -> trajectory (eval's checkpoint agent).
-  std::map<std::string, std::vector<geom::Pose2>> (*checkpoint_trajectories)(const std::string& weights,
-                                                                               scene::SceneSourcePtr source,
-                                                                               const std::string& split, int threads,
-                                                                               bool progress, bool oracle_mode,
-                                                                               int denoising_steps) = nullptr;
+  // The `checkpoint:WEIGHTS` agent (eval/agent.h's factory): a trained model behind the Agent
+  // interface, for the light verbs (eval, drive). LibTorch errors arrive as prix::Error.
+  eval::AgentPtr (*make_checkpoint_agent)(const std::string& weights, const eval::AgentOptions& opt) = nullptr;
 };
-constexpr int kTensorAbi = 2;
+constexpr int kTensorAbi = 3;
 // Exported by the module: extern "C" const TensorApi* prix_tensor_api();
 using TensorApiFn = const TensorApi* (*)();
 
@@ -35,7 +33,7 @@ using TensorApiFn = const TensorApi* (*)();
 // loader checks them against the module's own list.
 const std::vector<std::pair<std::string, std::string>>& tensor_verb_table();
 
-// Whether a command line needs the module: a tensor verb, or `eval` with a checkpoint agent.
+// Whether a command line needs the module: a tensor verb, or `eval` / `drive` with a checkpoint agent.
 bool needs_tensors(int argc, char** argv);
 
 // Loads the module once (next to the executable, or $PRIX_TENSOR_MODULE). Throws prix::Error

@@ -34,6 +34,39 @@ CLI::Validator threads_range() {
       "0.." + std::to_string(4 * cores));
 }
 
+CLI::Validator seed_value() {
+  return CLI::Validator(
+      [](std::string& s) -> std::string {
+        const bool digits = !s.empty() && s.size() <= 20 && std::all_of(s.begin(), s.end(), [](char c) { return c >= '0' && c <= '9'; });
+        if (!digits || (s.size() == 20 && s > "18446744073709551615"))
+          return "'" + s + "' is not a seed: a whole number from 0 to 18446744073709551615";
+        return "";
+      },
+      "SEED");
+}
+
+std::string unknown_verb_message(int argc, char** argv, const std::vector<VerbInfo>& known) {
+  if (argc < 2 || argv[1][0] == '-' || argv[1][0] == 0) return "";
+  const std::string name = argv[1];
+  std::string list;
+  for (auto& v : known) {
+    if (v.name == name) return "";
+    list += (list.empty() ? "" : ", ") + v.name;
+  }
+  std::string shown;
+  for (unsigned char c : name.substr(0, 60)) shown += c < 0x20 || c == 0x7f ? '?' : (char)c;
+  return "unknown verb '" + shown + "' (verbs: " + list + "; prix --help)";
+}
+
+std::string one_printable_line(std::string msg) {
+  for (auto& ch : msg) {
+    const unsigned char c = ch;
+    if (c == '\n') ch = ' ';
+    else if (c < 0x20 || c == 0x7f) ch = '?';
+  }
+  return msg;
+}
+
 const std::vector<std::pair<std::string, std::string>>& tensor_verb_table() {
   // The tensor module's verbs (tensor_module.h). Their files take the help text from here, so
   // `prix --help` (which lists this table without loading the module) cannot drift from them.

@@ -30,6 +30,18 @@ inline CLI::Option* add_threads_option(CLI::App& sub, int& threads, const std::s
   return sub.add_option("--threads", threads, help + " (0 = default, at most 4 x cores)")->check(threads_range());
 }
 
+// Seeds are non-negative integers: CLI11 reads "-1" into a uint64_t as 18446744073709551615.
+CLI::Validator seed_value();
+
+// When argv names a verb (a first argument that is not an option) that is not in `known`:
+// "unknown verb 'X' (verbs: a, b, ...)", else "". CLI11 would run a flag after it first
+// (`prix frobnicate --version` printed the version and exited 0).
+std::string unknown_verb_message(int argc, char** argv, const std::vector<VerbInfo>& known);
+
+// An error message as one printable line: newlines become spaces, other control bytes (a
+// terminal escape in a hostile name) become '?'.
+std::string one_printable_line(std::string msg);
+
 struct Verb {
   Verb(std::string name, std::string help, std::function<std::function<int()>(CLI::App&)> setup) {
     verbs().push_back({std::move(name), std::move(help), std::move(setup)});

@@ -26,7 +26,7 @@ static prix::app::Verb world_verb("world", "synthetic driving world: generate a 
   CLI::App* gen = sub.add_subcommand("generate", "generate a dataset (resumable, sharded, deterministic)");
   gen->add_option("--config", o->config, "world config YAML (e.g. configs/world/default.yaml)")->required();
   gen->add_option("--scenes", o->scenes, "number of scenes in the dataset (all splits)")->required();
-  gen->add_option("--seed", o->seed, "dataset seed")->required();
+  gen->add_option("--seed", o->seed, "dataset seed")->required()->check(prix::app::seed_value());
   gen->add_option("--out", o->out, "output directory")->required();
   gen->add_option("--shards", o->shards, "number of generator processes");
   gen->add_option("--shard", o->shard, "index of this process (0-based)");

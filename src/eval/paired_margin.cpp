@@ -17,6 +17,10 @@ PairedMargin paired_margin(const std::vector<SceneResult>& a, const std::vector<
     auto it = score_b.find(r.token);
     if (it != score_b.end()) d.push_back(r.row.score - it->second);
   }
+  return paired_margin_of_differences(d);
+}
+
+PairedMargin paired_margin_of_differences(const std::vector<double>& d) {
   PairedMargin m;
   m.scenes = d.size();
   if (d.empty()) {

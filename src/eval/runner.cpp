@@ -18,6 +18,7 @@
 #include "prix/core/error.h"
 #include "prix/core/image_io.h"
 #include "prix/core/progress.h"
+#include "prix/core/safe_name.h"
 #include "prix/core/safetensors.h"
 #include "prix/geom/se2.h"
 #include "prix/scene/scene_json.h"
@@ -51,6 +52,23 @@ std::vector<geom::Pose2> pdm_closed_trajectory(const SceneScorer& sc) {
     out.push_back({c * dx + s * dy, -s * dx + c * dy, geom::wrap_angle(p.heading - ego.heading)});
   }
   return out;
+}
+
+AgentFn scoring_function(AgentPtr agent) {
+  return [agent = std::move(agent)](const scene::Scene& s, const SceneScorer& sc) { return agent->plan({&s, &sc}); };
+}
+
+AgentFn planned_function(std::shared_ptr<const std::map<std::string, Plan>> plans, const std::string& agent_name) {
+  return [plans = std::move(plans), agent_name](const scene::Scene& s, const SceneScorer&) {
+    auto it = plans->find(s.token);
+    if (it == plans->end()) throw Error(agent_name + ": no trajectory for scene " + s.token);
+    return it->second;
+  };
+}
+
+AgentFn split_scoring_function(const AgentPtr& agent, const scene::SceneSourcePtr& source, const std::string& split) {
+  if (!agent->prefers_split()) return scoring_function(agent);
+  return planned_function(std::make_shared<const std::map<std::string, Plan>>(agent->plan_split(source, split)), agent->name());
 }
 
 namespace {
@@ -97,11 +115,23 @@ std::map<std::string, std::vector<geom::Pose2>> parse_trajectories(const std::st
     return out;
   }
   json j;
+  // nlohmann keeps the last of two equal keys without a word: a token given twice means two
+  // trajectories for one scene, so any repeated key is an error naming it.
+  std::vector<std::set<std::string>> keys;
+  std::string dup;
+  json::parser_callback_t cb = [&](int, json::parse_event_t ev, json& parsed) {
+    if (ev == json::parse_event_t::object_start) keys.emplace_back();
+    else if (ev == json::parse_event_t::object_end && !keys.empty()) keys.pop_back();
+    else if (ev == json::parse_event_t::key && !keys.empty() && !keys.back().insert(parsed.get<std::string>()).second && dup.empty())
+      dup = parsed.get<std::string>();
+    return true;
+  };
   try {
-    j = json::parse(bytes);
+    j = json::parse(bytes, cb);
   } catch (const json::exception& e) {
     throw FileError(path, std::string("invalid JSON: ") + e.what());
   }
+  if (!dup.empty()) throw FileError(path, "token " + quote_for_message(dup) + " appears twice (which trajectory is meant?)");
   if (j.contains("trajectories")) j = j["trajectories"];
   if (!j.is_object()) throw FileError(path, "expected an object {token: [[x, y, heading], ...]}");
   for (auto& [tok, arr] : j.items()) {
@@ -482,14 +512,20 @@ void write_navsim_report(const std::string& dir, const std::vector<SceneResult>&
     for (int i = 0; i < opt.worst_pngs && i < static_cast<int>(order.size()); ++i) {
       const SceneResult& r = *order[i];
       std::string file = "worst_" + std::to_string(i + 1) + ".png";
+      // A picture that could not be drawn or written is said, here and in summary.md, never
+      // linked as if it were there.
+      std::string no_picture = r.scorer ? "" : "the scene's scorer was not kept";
       if (r.scorer) {
         try {
           draw_scene_png(dir + "/" + file, *r.scorer, r);
-        } catch (const std::exception&) {
+        } catch (const std::exception& e) {
+          no_picture = e.what();
+          std::fprintf(stderr, "prix eval: %s/%s not written: %s\n", dir.c_str(), file.c_str(), e.what());
         }
       }
-      md << i + 1 << ". `" << r.name << "` score " << num(r.row.score) << " — " << reasons(r.row, v2) << " ![](" << file
-         << ")\n";
+      md << i + 1 << ". `" << r.name << "` score " << num(r.row.score) << " — " << reasons(r.row, v2);
+      if (no_picture.empty()) md << " ![](" << file << ")\n";
+      else md << " (no picture: " << no_picture << ")\n";
     }
   }
   write_file_atomic(dir + "/summary.md", md.str());

@@ -74,10 +74,29 @@ bool to_f32(StTensor& t) {
 }
 
 Checkpoint read_checkpoint(const std::string& path, bool convert) {
-  return parse_checkpoint(std::make_shared<const std::string>(read_file(path)), path, convert);
+  try {
+    return parse_checkpoint(std::make_shared<const std::string>(read_file(path)), path, convert);
+  } catch (const std::bad_alloc&) {
+    throw FileError(path, "out of memory while reading it (the file demands more memory than is free)");
+  }
 }
 
+namespace {
+Checkpoint parse_checkpoint_unguarded(std::shared_ptr<const std::string> bytes, const std::string& path, bool convert);
+}
+
+// std::bad_alloc (a file that demands more than is free, or a memory limit) becomes one line
+// naming the file instead of "prix: error: std::bad_alloc".
 Checkpoint parse_checkpoint(std::shared_ptr<const std::string> bytes, const std::string& path, bool convert) {
+  try {
+    return parse_checkpoint_unguarded(std::move(bytes), path, convert);
+  } catch (const std::bad_alloc&) {
+    throw FileError(path, "out of memory while reading it (the file demands more memory than is free)");
+  }
+}
+
+namespace {
+Checkpoint parse_checkpoint_unguarded(std::shared_ptr<const std::string> bytes, const std::string& path, bool convert) {
   Checkpoint ck;
   ck.path = path;
   ck.sha256 = sha256_hex(*bytes);
@@ -125,5 +144,7 @@ Checkpoint parse_checkpoint(std::shared_ptr<const std::string> bytes, const std:
   }
   return ck;
 }
+
+}  // namespace
 
 }  // namespace prix::io

@@ -77,6 +77,7 @@ uint64_t checked_nbytes(const Storage& s, const std::string& source) {
 }
 
 // --- zip (libzip, reading from memory) ---
+constexpr uint64_t kMaxCompressedEntry = uint64_t(64) << 20;
 class Zip {
  public:
   Zip(const std::string& bytes, const std::string& source) : bytes_(bytes), source_(source) {
@@ -87,8 +88,14 @@ class Zip {
     za_ = zip_open_from_source(src, ZIP_RDONLY, &err);
     if (!za_) {
       zip_source_free(src);
+      const int code = zip_error_code_zip(&err);
       std::string m = zip_error_strerror(&err);
       zip_error_fini(&err);
+      // libzip reports a directory whose sizes or offsets point past the data as "No such file"
+      // (ZIP_ER_NOENT) or "Zip archive inconsistent": say what that means for a file.
+      if (code == ZIP_ER_NOENT || code == ZIP_ER_INCONS || code == ZIP_ER_NOZIP || code == ZIP_ER_SEEK || code == ZIP_ER_READ)
+        fail("not a readable zip archive: its directory does not match its data (a truncated or altered file; libzip: " + m +
+             ")");
       fail("not a readable zip archive: " + m);
     }
     zip_error_fini(&err);
@@ -112,7 +119,10 @@ class Zip {
 
   // Reads one entry; its declared size is trusted only as far as the archive could hold it, and
   // the bytes are appended as they arrive, so a lying header costs at most the real data.
-  std::string read(const std::string& name) const {
+  // `storage`: a tensor storage, which torch.save always writes uncompressed (stored); a compressed
+  // one is refused, since a few KB of deflate can demand gigabytes (issue 35). Other entries
+  // (data.pkl, byteorder) may be compressed, up to 1100x their size and at most 64 MiB.
+  std::string read(const std::string& name, bool storage = false) const {
     zip_int64_t idx = zip_name_locate(za_, name.c_str(), 0);
     if (idx < 0) fail("entry '" + name + "' is missing");
     zip_stat_t st;
@@ -121,8 +131,12 @@ class Zip {
     const uint64_t declared = (st.valid & ZIP_STAT_SIZE) ? st.size : 0;
     const uint64_t comp = (st.valid & ZIP_STAT_COMP_SIZE) ? st.comp_size : bytes_.size();
     const bool stored = (st.valid & ZIP_STAT_COMP_METHOD) && st.comp_method == ZIP_CM_STORE;
+    if (storage && !stored)
+      fail("storage '" + name + "' is compressed (torch.save stores tensors uncompressed; refused, as it could expand to " +
+           std::to_string(declared) + " bytes)");
     // Deflate expands at most ~1032x; anything beyond is a lie.
-    const uint64_t limit = stored ? bytes_.size() : std::min<uint64_t>(comp, bytes_.size()) * 1100 + 4096;
+    const uint64_t limit =
+        stored ? bytes_.size() : std::min<uint64_t>(std::min<uint64_t>(comp, bytes_.size()) * 1100 + 4096, kMaxCompressedEntry);
     if (declared > limit)
       fail("entry '" + name + "' claims " + std::to_string(declared) + " bytes, more than the archive can hold");
     zip_file_t* f = zip_fopen_index(za_, (zip_uint64_t)idx, 0);
@@ -183,7 +197,7 @@ TorchFile parse_zip(const std::shared_ptr<const std::string>& bytes, const std::
   tf.pickle = unpickle(z.read(prefix + "data.pkl"), source + ":" + prefix + "data.pkl", opts);
   for (auto& s : table.all()) {
     const std::string entry = prefix + "data/" + s->key;
-    auto data = std::make_shared<std::string>(z.read(entry));
+    auto data = std::make_shared<std::string>(z.read(entry, true));
     const uint64_t need = checked_nbytes(*s, source);
     if (data->size() < need)
       throw FileError(source, "storage '" + entry + "' holds " + std::to_string(data->size()) + " bytes, " +
@@ -351,7 +365,11 @@ TorchFile parse_torch_file(std::shared_ptr<const std::string> bytes, const std::
 }
 
 TorchFile read_torch_file(const std::string& path) {
-  return parse_torch_file(std::make_shared<const std::string>(read_file(path)), path);
+  try {
+    return parse_torch_file(std::make_shared<const std::string>(read_file(path)), path);
+  } catch (const std::bad_alloc&) {
+    throw FileError(path, "out of memory while reading it (the file demands more memory than is free)");
+  }
 }
 
 namespace {

@@ -560,22 +560,41 @@ ReportStats write_html_report(const std::string& dir, const ReportInput& in, con
   }
   d["charts"] = charts;
 
-  // JSON inside <script>: "</" only occurs in strings, where "<\/" means the same.
-  std::string data = d.dump(-1, ' ', false, json::error_handler_t::replace);
-  for (size_t p = data.find("</"); p != std::string::npos; p = data.find("</", p + 3)) data.replace(p, 2, "<\\/");
+  const std::string data = json_for_script(d.dump(-1, ' ', false, json::error_handler_t::replace));
   std::string html = assets::kTemplate;
   std::string title = in.title;
   for (auto& [k, v] : in.meta)
     if (k == "agent" || k == "dataset") title += " · " + v;
   std::string esc;
   for (char c : title) esc += c == '<' ? "&lt;" : c == '>' ? "&gt;" : c == '&' ? "&amp;" : std::string(1, c);
-  html = replace_once(html, "{{TITLE}}", esc);
-  html = replace_once(html, "{{CSS}}", assets::kCss);
+  // Last placeholder first: each is found at its template position before anything inserted
+  // after it, so a name holding "{{DATA}}" cannot take the data's place.
   html = replace_once(html, "{{JS}}", assets::kJs);
   html = replace_once(html, "{{DATA}}", data);
+  html = replace_once(html, "{{CSS}}", assets::kCss);
+  html = replace_once(html, "{{TITLE}}", esc);
   write_file_atomic(dir + "/report.html", html);
   st.html_bytes = html.size();
   return st;
+}
+
+std::string json_for_script(const std::string& dumped) {
+  // Outside strings JSON holds none of these characters, so replacing bytes keeps the value.
+  std::string out;
+  out.reserve(dumped.size() + dumped.size() / 16);
+  for (size_t i = 0; i < dumped.size(); ++i) {
+    const char c = dumped[i];
+    if (c == '<') out += "\\u003c";
+    else if (c == '>') out += "\\u003e";
+    else if (c == '&') out += "\\u0026";
+    else if (c == '\xe2' && i + 2 < dumped.size() && dumped[i + 1] == '\x80' && (dumped[i + 2] == '\xa8' || dumped[i + 2] == '\xa9')) {
+      out += dumped[i + 2] == '\xa8' ? "\\u2028" : "\\u2029";  // line / paragraph separators
+      i += 2;
+    } else {
+      out += c;
+    }
+  }
+  return out;
 }
 
 std::vector<Chart> training_charts(const std::string& run_dir, const std::string& run_name) {

@@ -128,67 +128,85 @@ void leader(const Actor& me, size_t self, const std::vector<Actor>& all, const N
 }
 }  // namespace
 
+StepRecord record_step(const std::vector<Actor>& actors) {
+  StepRecord r;
+  for (auto& a : actors) {
+    r.center.push_back(a.center);
+    r.vx.push_back(a.vx), r.vy.push_back(a.vy);
+  }
+  const Actor& e = actors[0];
+  r.ego_rear = e.path.pose(e.s);
+  r.ego_v = e.v, r.ego_a = e.a, r.ego_kappa = e.kappa;
+  return r;
+}
+
+void advance_actors(std::vector<Actor>& actors, const Net& net, const Lights& lights, double t, bool ego_external) {
+  std::vector<double> acc(actors.size(), 0.0);
+  for (size_t i = ego_external ? 1 : 0; i < actors.size(); ++i) {
+    Actor& a = actors[i];
+    if (a.kind == Actor::Static || !a.has_path) continue;
+    if (a.kind == Actor::Ped) continue;
+    double gap, vl;
+    std::set<std::string> commit;
+    leader(a, i, actors, net, lights, t, gap, vl, &commit);
+    for (auto& c : commit) a.committed.insert(c);
+    if (!commit.empty()) leader(a, i, actors, net, lights, t, gap, vl, nullptr);
+    const bool holding = a.v0_before_aware >= 0 && t < a.aware_t;
+    double v0 = std::min(holding ? a.v0_before_aware : a.v0, curve_limit(a));
+    double ac = idm(a, v0, gap, vl);
+    if (a.kind == Actor::Ego) {
+      ac = std::clamp(ac, -4.0, 1.6);
+      ac = std::clamp(ac, a.a - 0.35, a.a + 0.25);  // jerk limits (3.5 / 2.5 m/s^3)
+      ac = std::clamp(ac, -4.0, 1.6);
+      ac = std::max(ac, -(0.5 + 1.0 * a.v));  // soft stop: no jerk spike at standstill
+    } else {
+      if (t >= a.brake_t && a.v > a.brake_v) ac = std::min(ac, -a.brake_decel);
+      ac = std::clamp(ac, -6.0, 2.5);
+    }
+    acc[i] = ac;
+  }
+  for (size_t i = ego_external ? 1 : 0; i < actors.size(); ++i) {
+    Actor& a = actors[i];
+    if (a.kind == Actor::Static || !a.has_path) continue;
+    if (a.kind == Actor::Ped) {
+      a.v = (t >= a.start_t && a.s < a.path.length - 0.3) ? a.v0 : 0.0;
+      a.s = std::min(a.path.length, a.s + a.v * kDt);
+      a.a = 0;
+    } else {
+      double v1 = a.v + acc[i] * kDt;
+      double ac = acc[i];
+      if (v1 < 0) {
+        ac = -a.v / kDt;
+        v1 = 0;
+      }
+      a.s += a.v * kDt + 0.5 * ac * kDt * kDt;
+      a.v = v1;
+      a.a = (a.kind == Actor::Ego && v1 == 0 && ac < 0) ? 0.0 : ac;
+      if (a.kind == Actor::Ego && v1 == 0) a.a = 0;
+    }
+    update_pose(a);
+  }
+}
+
+void place_ego(Actor& ego, const Pose2& rear_axle, double v, double a) {
+  ego.s = ego.path.project({rear_axle.x, rear_axle.y}).s;
+  ego.v = v, ego.a = a;
+  ego.center = {rear_axle.x + kRearToCenter * std::cos(rear_axle.heading), rear_axle.y + kRearToCenter * std::sin(rear_axle.heading),
+                rear_axle.heading};
+  ego.vx = v * std::cos(rear_axle.heading), ego.vy = v * std::sin(rear_axle.heading);
+  ego.kappa = ego.path.curvature(ego.s);
+}
+
+void snap_ego_to_path(Actor& ego) { update_pose(ego); }
+
 std::vector<StepRecord> simulate(std::vector<Actor>& actors, const Net& net, const Lights& lights, int first, int last) {
   std::vector<StepRecord> rec;
   rec.reserve(std::max(0, last - first + 1));
   for (auto& a : actors) update_pose(a);
   for (int k = first; k <= last; ++k) {
-    const double t = kT0 + k * kDt;
-    StepRecord r;
-    for (auto& a : actors) {
-      r.center.push_back(a.center);
-      r.vx.push_back(a.vx), r.vy.push_back(a.vy);
-    }
-    const Actor& e = actors[0];
-    r.ego_rear = e.path.pose(e.s);
-    r.ego_v = e.v, r.ego_a = e.a, r.ego_kappa = e.kappa;
-    rec.push_back(std::move(r));
+    rec.push_back(record_step(actors));
     if (k == last) break;
-    std::vector<double> acc(actors.size(), 0.0);
-    for (size_t i = 0; i < actors.size(); ++i) {
-      Actor& a = actors[i];
-      if (a.kind == Actor::Static || !a.has_path) continue;
-      if (a.kind == Actor::Ped) continue;
-      double gap, vl;
-      std::set<std::string> commit;
-      leader(a, i, actors, net, lights, t, gap, vl, &commit);
-      for (auto& c : commit) a.committed.insert(c);
-      if (!commit.empty()) leader(a, i, actors, net, lights, t, gap, vl, nullptr);
-      const bool holding = a.v0_before_aware >= 0 && t < a.aware_t;
-      double v0 = std::min(holding ? a.v0_before_aware : a.v0, curve_limit(a));
-      double ac = idm(a, v0, gap, vl);
-      if (a.kind == Actor::Ego) {
-        ac = std::clamp(ac, -4.0, 1.6);
-        ac = std::clamp(ac, a.a - 0.35, a.a + 0.25);  // jerk limits (3.5 / 2.5 m/s^3)
-        ac = std::clamp(ac, -4.0, 1.6);
-        ac = std::max(ac, -(0.5 + 1.0 * a.v));  // soft stop: no jerk spike at standstill
-      } else {
-        if (t >= a.brake_t && a.v > a.brake_v) ac = std::min(ac, -a.brake_decel);
-        ac = std::clamp(ac, -6.0, 2.5);
-      }
-      acc[i] = ac;
-    }
-    for (size_t i = 0; i < actors.size(); ++i) {
-      Actor& a = actors[i];
-      if (a.kind == Actor::Static || !a.has_path) continue;
-      if (a.kind == Actor::Ped) {
-        a.v = (t >= a.start_t && a.s < a.path.length - 0.3) ? a.v0 : 0.0;
-        a.s = std::min(a.path.length, a.s + a.v * kDt);
-        a.a = 0;
-      } else {
-        double v1 = a.v + acc[i] * kDt;
-        double ac = acc[i];
-        if (v1 < 0) {
-          ac = -a.v / kDt;
-          v1 = 0;
-        }
-        a.s += a.v * kDt + 0.5 * ac * kDt * kDt;
-        a.v = v1;
-        a.a = (a.kind == Actor::Ego && v1 == 0 && ac < 0) ? 0.0 : ac;
-        if (a.kind == Actor::Ego && v1 == 0) a.a = 0;
-      }
-      update_pose(a);
-    }
+    advance_actors(actors, net, lights, kT0 + k * kDt, false);
   }
   return rec;
 }

@@ -51,12 +51,27 @@ struct StepRecord {
   std::vector<double> vx, vy;
   geom::Pose2 ego_rear;
   double ego_v = 0, ego_a = 0, ego_kappa = 0;
+  // A closed-loop step: the ego's state came from the tracker (ego frame), not from its path.
+  bool driven = false;
+  double ego_vx = 0, ego_vy = 0, ego_ax = 0, ego_ay = 0;
 };
 
 constexpr double kDt = 0.1;
 constexpr int kSteps = 65;           // t = -1.5 ... 5.0: one scene's 4 history + 10 future frames
 constexpr int kFollowupSteps = 105;  // t = ... 9.0: two-stage follow-ups start at t = 4.0 (dataset two_stage)
 constexpr double kT0 = -1.5;
+
+// The actors' state as one record (the ego's rear axle from its path position).
+StepRecord record_step(const std::vector<Actor>& actors);
+// One 0.1 s step at time t of every actor (IDM cars, walking pedestrians, the expert ego), all
+// reacting to each other's state at t. With `ego_external` actors[0] is not moved: its pose and
+// speed are set from outside (place_ego: the closed loop's driven ego) and the others react to it.
+void advance_actors(std::vector<Actor>& actors, const Net& net, const Lights& lights, double t, bool ego_external);
+// Puts the ego actor where a driven ego is (local frame rear axle, speed, acceleration): its
+// box for the other actors' reactions, its path position (projection) for an expert fork.
+void place_ego(Actor& ego, const geom::Pose2& rear_axle, double v, double a);
+// Moves the ego's box back onto its path at its path position (an expert fork starts there).
+void snap_ego_to_path(Actor& ego);
 
 // Runs the simulation from step `first` (t = kT0 + first * kDt, the actors in their state at that
 // time) to step `last`, and returns the records of steps first..last; the actors are left in their

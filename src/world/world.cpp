@@ -16,6 +16,7 @@
 #include "prix/scene/map_check.h"
 #include "prix/scene/scene_json.h"
 #include "prix/world/render.h"
+#include "episode.h"
 #include "sim.h"
 
 namespace prix::world {
@@ -155,14 +156,6 @@ DrivingCommand driving_command(const Polyline& route, const Pose2& ego) {
 namespace {
 
 constexpr geom::VehicleParameters kEgo = geom::kPacifica;  // the world's ego is the scored vehicle
-
-struct Setup {
-  Net net;
-  std::vector<Actor> actors;  // [0] = ego
-  Lights lights;
-  std::vector<std::string> route_ids;
-  int next_token = 0;
-};
 
 std::string tok(Setup& su, const char* p) { return std::string(p) + std::to_string(su.next_token++); }
 
@@ -820,25 +813,13 @@ geom::Polyline thin(const geom::Polyline& l, double step) { return geom::resampl
 
 }  // namespace
 
-namespace {
-
-std::string hex_token(uint64_t v, const char* suffix = "") {
+std::string hex_token(uint64_t v, const char* suffix) {
   char hex[17];
   std::snprintf(hex, sizeof hex, "%016llx", (unsigned long long)v);
   return std::string(hex) + suffix;
 }
 
-constexpr int kCurrentStep = 15;        // t = 0
-constexpr int kFollowupStep = 55;       // t = 4.0: the first stage's 4 s horizon
-constexpr int kPerturbStep = 35;        // t = 2.0: first history frame of the follow-ups' previous frames
-
-// One simulated episode: the scenario set-up and the recorded steps rec[k] = step first + k.
-struct Run {
-  const Setup* su = nullptr;
-  const std::vector<StepRecord>* rec = nullptr;
-  int first = 0;
-};
-
+namespace {
 // The ego's record at `step`; a step before the run (the -2.0 s history frame of the previous
 // frame: the simulation starts at -1.5 s) is extrapolated back from the run's first step at
 // constant acceleration (constant speed where that would reverse), straight along the heading.
@@ -858,8 +839,8 @@ StepRecord record_at(const Run& run, int step) {
   return r;
 }
 
-// The scene whose current frame is simulation step `current` (t = kT0 + current * kDt), in the
-// episode's local frame, without cameras: 4 history + 10 future frames at 2 Hz.
+}  // namespace
+
 scene::Scene assemble_scene(const WorldConfig& cfg, const Run& run, int current, uint64_t seed, const std::string& token,
                             const std::string& kind, const std::string& weather) {
   const Setup& su = *run.su;
@@ -903,8 +884,13 @@ scene::Scene assemble_scene(const WorldConfig& cfg, const Run& run, int current,
     scene::EgoState e;
     e.rear_axle = sr.ego_rear;
     // NAVSIM stores ego velocity / acceleration as float32.
-    e.vx = (double)(float)sr.ego_v, e.vy = 0.0;
-    e.ax = (double)(float)sr.ego_a, e.ay = (double)(float)(sr.ego_v * sr.ego_v * sr.ego_kappa);
+    if (sr.driven) {
+      e.vx = (double)(float)sr.ego_vx, e.vy = (double)(float)sr.ego_vy;
+      e.ax = (double)(float)sr.ego_ax, e.ay = (double)(float)sr.ego_ay;
+    } else {
+      e.vx = (double)(float)sr.ego_v, e.vy = 0.0;
+      e.ax = (double)(float)sr.ego_a, e.ay = (double)(float)(sr.ego_v * sr.ego_v * sr.ego_kappa);
+    }
     e.time_us = t_base + (int64_t)k * 100000;
     s.ego.push_back(e);
     std::vector<scene::TrafficLight> tl;
@@ -923,6 +909,12 @@ scene::Scene assemble_scene(const WorldConfig& cfg, const Run& run, int current,
   s.command = driving_command(s.route_centerline, s.current().rear_axle);
   s.cameras = make_camera_rig(cfg.camera_width, cfg.camera_height);
   return s;
+}
+
+geom::Pose2 episode_placement(uint64_t seed) {
+  Rng g(mix_seed(seed, 77));
+  const double x = g.u(-3000, 3000), y = g.u(-3000, 3000);
+  return {x, y, g.u(-M_PI, M_PI)};
 }
 
 // Cameras (optionally without the hazard), thinned polylines, the episode's random placement in
@@ -951,15 +943,24 @@ void finish_scene(scene::Scene& s, const WorldConfig& cfg, const Setup& su, cons
   for (auto& l : s.map.lane_connectors) l.centerline = thin(l.centerline, 1.0);
   for (auto& k : s.map.markings) k.line = thin(k.line, 2.0);
   s.route_centerline = thin(s.route_centerline, 1.0);
-  Rng g(mix_seed(seed, 77));
-  transform_scene(s, {g.u(-3000, 3000), g.u(-3000, 3000), g.u(-M_PI, M_PI)});
+  transform_scene(s, episode_placement(seed));
   quantize_scene(s);
   s.command = driving_command(s.route_centerline, s.current().rear_axle);
 }
 
+namespace {
+// Drivable area = roadblocks + roadblock connectors + intersections + car parks.
+geom::Prepared drivable_area(const Setup& su) {
+  std::vector<geom::Ring> polys;
+  for (auto& rb : su.net.map.roadblocks) polys.push_back(rb.polygon);
+  for (auto& rb : su.net.map.roadblock_connectors) polys.push_back(rb.polygon);
+  for (auto& a : su.net.map.intersections) polys.push_back(a.polygon);
+  for (auto& a : su.net.map.carparks) polys.push_back(a.polygon);
+  return geom::Prepared(geom::union_all(polys));
+}
 }  // namespace
 
-Episode generate_episode(const WorldConfig& cfg, uint64_t seed, const GenerateOptions& opt) {
+AcceptedSetup accepted_setup(const WorldConfig& cfg, uint64_t seed, const GenerateOptions& opt) {
   Rng top(seed);
   std::string kind = opt.scenario, weather = opt.weather;
   if (kind.empty()) {
@@ -977,65 +978,71 @@ Episode generate_episode(const WorldConfig& cfg, uint64_t seed, const GenerateOp
     throw Error("unknown weather '" + weather + "'");
   }
   const uint64_t base = top.next();
-  const bool two_stage = cfg.two_stage.enabled;
   std::string last_why;
   for (int attempt = 0; attempt < cfg.max_attempts; ++attempt) {
     Rng r(mix_seed(base, (uint64_t)attempt));
-    Setup su;
+    AcceptedSetup a;
+    Setup& su = a.setup;
     const bool junction = kind == "turn_left" || kind == "turn_right" || kind == "intersection_straight" || kind == "red_light";
     if (junction) scn_junction(su, r, kind);
     else scn_road(su, r, kind);
-    // The simulation is causal: running on to the follow-ups' horizon leaves steps 0..kSteps (the
-    // scene) as they are without two_stage. The actors' state at kPerturbStep seeds the follow-ups.
-    std::vector<Actor> at_perturb;
-    std::vector<StepRecord> rec = simulate(su.actors, su.net, su.lights, 0, two_stage ? kPerturbStep : kSteps);
-    if (two_stage) {
-      at_perturb = su.actors;
-      std::vector<StepRecord> more = simulate(su.actors, su.net, su.lights, kPerturbStep, kFollowupSteps);
-      rec.insert(rec.end(), more.begin() + 1, more.end());
-    }
-    // Drivable area = roadblocks + roadblock connectors + intersections + car parks.
-    std::vector<geom::Ring> polys;
-    for (auto& rb : su.net.map.roadblocks) polys.push_back(rb.polygon);
-    for (auto& rb : su.net.map.roadblock_connectors) polys.push_back(rb.polygon);
-    for (auto& a : su.net.map.intersections) polys.push_back(a.polygon);
-    for (auto& a : su.net.map.carparks) polys.push_back(a.polygon);
-    geom::Prepared drivable(geom::union_all(polys));
-    const std::vector<StepRecord> scene_rec(rec.begin(), rec.begin() + kSteps + 1);
-    ExpertCheck chk = check_run(su, scene_rec, drivable);
+    a.initial_actors = su.actors;
+    a.rec = simulate(su.actors, su.net, su.lights, 0, kSteps);
+    ExpertCheck chk = check_run(su, a.rec, drivable_area(su));
     if (!chk.ok) {
       last_why = chk.why;
       if (std::getenv("PRIX_WORLD_DEBUG")) std::fprintf(stderr, "world: %s seed %llu attempt %d rejected: %s\n", kind.c_str(), (unsigned long long)seed, attempt, chk.why.c_str());
       continue;
     }
-    Episode ep;
-    const Run run{&su, &rec, 0};
-    ep.scene = assemble_scene(cfg, run, kCurrentStep, seed, hex_token(seed), kind, weather);
-    const uint64_t render_seed = r.next();
-    finish_scene(ep.scene, cfg, su, opt, seed, render_seed);
-    if (!two_stage) return ep;
-    ep.previous = assemble_scene(cfg, run, kCurrentStep - 5, seed, hex_token(mix_seed(seed, 1)), kind, weather);
-    finish_scene(*ep.previous, cfg, su, opt, seed, mix_seed(render_seed, 1));
-    // Follow-ups: the ego moved along its path by each offset at t = 2.0 s (traffic as it was then),
-    // simulated on to 9.0 s; a run the expert check refuses (a collision, off-road) is left out.
-    for (size_t f = 0; f < cfg.two_stage.followup_offsets_m.size(); ++f) {
-      const double d = cfg.two_stage.followup_offsets_m[f];
-      std::vector<Actor> actors = at_perturb;
-      actors[0].s = std::clamp(actors[0].s + d, 0.0, actors[0].path.length);
-      std::vector<StepRecord> frec = simulate(actors, su.net, su.lights, kPerturbStep, kFollowupSteps);
-      if (!check_run(su, frec, drivable).ok) continue;
-      const Run fr{&su, &frec, kPerturbStep};
-      const uint64_t fs = mix_seed(seed, 100 + f);
-      scene::Scene now = assemble_scene(cfg, fr, kFollowupStep, seed, hex_token(fs, "n"), kind, weather);
-      scene::Scene prev = assemble_scene(cfg, fr, kFollowupStep - 5, seed, hex_token(mix_seed(fs, 1), "p"), kind, weather);
-      finish_scene(now, cfg, su, opt, seed, mix_seed(render_seed, 100 + 2 * f));
-      finish_scene(prev, cfg, su, opt, seed, mix_seed(render_seed, 101 + 2 * f));
-      ep.followups.emplace_back(std::move(now), std::move(prev));
-    }
-    return ep;
+    a.kind = kind, a.weather = weather;
+    a.render_seed = r.next();
+    return a;
   }
   throw Error("world: no valid " + kind + " scene for seed " + std::to_string(seed) + " after " +
               std::to_string(cfg.max_attempts) + " attempts (last: " + last_why + ")");
+}
+
+Episode generate_episode(const WorldConfig& cfg, uint64_t seed, const GenerateOptions& opt) {
+  AcceptedSetup acc = accepted_setup(cfg, seed, opt);
+  const Setup& su = acc.setup;
+  const std::string& kind = acc.kind;
+  const std::string& weather = acc.weather;
+  const uint64_t render_seed = acc.render_seed;
+  Episode ep;
+  const Run run{&su, &acc.rec, 0};
+  ep.scene = assemble_scene(cfg, run, kCurrentStep, seed, hex_token(seed), kind, weather);
+  finish_scene(ep.scene, cfg, su, opt, seed, render_seed);
+  if (!cfg.two_stage.enabled) return ep;
+  // The simulation is causal: rerun from step 0 to the follow-ups' horizon, steps 0..kSteps
+  // are the scene's. The actors' state at kPerturbStep seeds the follow-ups.
+  std::vector<Actor> at_perturb = acc.initial_actors;
+  std::vector<StepRecord> rec = simulate(at_perturb, su.net, su.lights, 0, kPerturbStep);
+  {
+    std::vector<Actor> on = at_perturb;
+    std::vector<StepRecord> more = simulate(on, su.net, su.lights, kPerturbStep, kFollowupSteps);
+    rec.insert(rec.end(), more.begin() + 1, more.end());
+  }
+  const Run full{&su, &rec, 0};
+  ep.previous = assemble_scene(cfg, full, kCurrentStep - 5, seed, hex_token(mix_seed(seed, 1)), kind, weather);
+  finish_scene(*ep.previous, cfg, su, opt, seed, mix_seed(render_seed, 1));
+  const geom::Prepared drivable = drivable_area(su);
+  // Follow-ups: the ego moved along its path by each offset at t = 2.0 s (traffic as it was then),
+  // simulated on to 9.0 s; a run the expert check refuses (a collision, off-road) is left out.
+  for (size_t f = 0; f < cfg.two_stage.followup_offsets_m.size(); ++f) {
+    const double d = cfg.two_stage.followup_offsets_m[f];
+    std::vector<Actor> actors = at_perturb;
+    actors[0].s = std::clamp(actors[0].s + d, 0.0, actors[0].path.length);
+    std::vector<StepRecord> frec = simulate(actors, su.net, su.lights, kPerturbStep, kFollowupSteps);
+    if (!check_run(su, frec, drivable).ok) continue;
+    const Run fr{&su, &frec, kPerturbStep};
+    const uint64_t fs = mix_seed(seed, 100 + f);
+    scene::Scene now = assemble_scene(cfg, fr, kFollowupStep, seed, hex_token(fs, "n"), kind, weather);
+    scene::Scene prev = assemble_scene(cfg, fr, kFollowupStep - 5, seed, hex_token(mix_seed(fs, 1), "p"), kind, weather);
+    finish_scene(now, cfg, su, opt, seed, mix_seed(render_seed, 100 + 2 * f));
+    finish_scene(prev, cfg, su, opt, seed, mix_seed(render_seed, 101 + 2 * f));
+    ep.followups.emplace_back(std::move(now), std::move(prev));
+  }
+  return ep;
 }
 
 scene::Scene generate_scene(const WorldConfig& cfg, uint64_t seed, const GenerateOptions& opt) {

@@ -73,6 +73,8 @@ run(prix, ['eval', '--data', 'world:' + path.join(W, 'world'), '--split', 'train
   path.join(W, 'eval'), '--report-images', '3', '--report-sample', '2', '--no-progress']);
 // 3. three agents and training charts (the demo's page), written by the report's own test
 run(path.resolve(args['test-report']), ['--gtest_filter=Report.WorldMultiAgentWithImagesAndCharts'], { PRIX_REPORT_OUT: path.join(W, 'multi') });
+// 4. hostile names (issue 35): tokens and agent names that end or re-mode the data's <script>
+run(path.resolve(args['test-report']), ['--gtest_filter=Report.HostileNamesKeepEveryRow'], { PRIX_REPORT_HOSTILE_OUT: path.join(W, 'hostile') });
 // ...and copied elsewhere: the page and its folder travel together
 fs.cpSync(path.join(W, 'multi'), path.join(W, 'copied'), { recursive: true });
 fs.rmSync(path.join(W, 'multi', 'report_files'), { recursive: true, force: true });
@@ -257,9 +259,52 @@ async function checkReport(browser, dir, agents, opts) {
   await page.close();
 }
 
+// The hostile page renders every row with the names as text, and nothing injected runs: the
+// names' payloads set window.__pwned or add <img>/<svg>/<script> elements if they ever become markup.
+async function checkHostile(browser, dir) {
+  const page = await browser.newPage();
+  await page.setViewport({ width: 1400, height: 1000 });
+  const problems = [];
+  page.on('pageerror', e => problems.push('page error: ' + e.message));
+  page.on('console', m => { if (m.type() === 'error') problems.push('console error: ' + m.text()); });
+  page.on('request', r => { if (!r.url().startsWith('file://') && !r.url().startsWith('data:')) problems.push('network request: ' + r.url()); });
+  await page.goto('file://' + path.join(dir, 'report.html'), { waitUntil: 'load' });
+  const html = fs.readFileSync(path.join(dir, 'report.html'), 'utf8');
+  const open = '<script id="prix-data" type="application/json">';
+  const data = JSON.parse(html.slice(html.indexOf(open) + open.length, html.indexOf('</script>', html.indexOf(open))));
+  const tokens = data.scenes.token, names = data.agents.map(a => a.name);
+  ok(tokens.length === 10 && names.length === 2, 'hostile: the page data holds 10 tokens and 2 agents');
+  ok(await page.evaluate(() => !!(window.prixReport && window.prixReport.data)), 'hostile: the page script ran (page not blanked)');
+  eq(await page.evaluate(() => window.__pwned === undefined), true, 'hostile: no injected script ran');
+  eq(await page.$$eval('img, svg image, iframe', es => es.length), 0, 'hostile: no injected <img>/<iframe>');
+  eq(await page.$$eval('script', ss => ss.length), 2, 'hostile: only the page\'s two <script> elements');
+  eq(await page.$eval('#count', e => +e.getAttribute('data-rows')), tokens.length * names.length, 'hostile: row count');
+  const shown = await page.$$eval('#tbody tr.r', trs => trs.map(tr => ({ agent: tr.getAttribute('data-agent'), scene: +tr.getAttribute('data-scene') })));
+  eq(shown.length, tokens.length * names.length, 'hostile: every row rendered');
+  const heads = await page.$$eval('#thead th', ths => ths.map(t => t.getAttribute('data-col')));
+  const cells = await page.$$eval('#tbody tr.r', trs => trs.map(tr => Array.from(tr.children).map(td => td.textContent)));
+  const shownTokens = cells.map(c => c[heads.indexOf('token')]).sort(), want = tokens.concat(tokens).sort();
+  eq(JSON.stringify(shownTokens), JSON.stringify(want), 'hostile: every token shown as text');
+  eq(JSON.stringify([...new Set(shown.map(r => r.agent))].sort()), JSON.stringify(names.slice().sort()), 'hostile: both agents\' rows');
+  eq(JSON.stringify(await page.$$eval('#summary-grid tr[data-agent]', trs => trs.map(t => t.getAttribute('data-agent')))), JSON.stringify(names),
+    'hostile: summary rows name the agents');
+  eq(await page.evaluate(() => document.title), data.title, 'hostile: the title is text');
+  // the scene view of every row opens and shows its token as text
+  for (let k = 0; k < tokens.length; k++) {
+    await page.evaluate(i => { window.prixReport.open(window.prixReport.rows().findIndex(r => r.i === i)); }, k);
+    eq(await page.$eval('#v-token', e => e.textContent), tokens[k], 'hostile: scene view ' + k + ' token');
+    await page.keyboard.press('Escape');
+  }
+  eq(await page.evaluate(() => window.__pwned === undefined), true, 'hostile: still nothing injected ran after the views');
+  eq(problems.join('\n'), '', 'hostile: page errors or network requests');
+  console.log('hostile: ' + shown.length + ' rows rendered');
+  await page.close();
+}
+
 (async () => {
   const browser = await puppeteer.launch({ executablePath: CHROMIUM, headless: true, args: ['--no-sandbox', '--disable-gpu'] });
   try {
+    await checkHostile(browser, path.join(W, 'hostile'));
     await checkReport(browser, path.join(W, 'cases'), [{ name: 'case', evalDir: path.join(W, 'cases') }], { failureBox: false });
     await checkReport(browser, path.join(W, 'cases22'), [{ name: 'case', evalDir: path.join(W, 'cases22') }], { failureBox: false });
     await checkReport(browser, path.join(W, 'eval'), [{ name: 'constant-velocity', evalDir: path.join(W, 'eval') }],

@@ -385,3 +385,54 @@ TEST(Report, TwelveThousandScenesStaySmall) {
   EXPECT_EQ(d["scenes"]["token"].size(), n);
   fs::remove_all(work);
 }
+
+// Names an attacker picks (issue 35): tokens and agent names that end or re-mode the <script>
+// element holding the data ("<!--<script>" blanked the page), line separators JS once treated as
+// line ends, markup that runs script if inserted unescaped, and a template placeholder. The page
+// keeps every row: the data between the tags parses back to exactly these names, and holds none
+// of '<', '>', '&', U+2028, U+2029 raw. PRIX_REPORT_HOSTILE_OUT keeps the page for the browser
+// test (tests/browser/report_test.js), which checks that it renders every row and runs nothing.
+TEST(Report, HostileNamesKeepEveryRow) {
+  const std::vector<std::string> tokens = {
+      "<!--<script>", "</script><script>window.__pwned=1</script>", "a\u2028b\u2029c", "<img src=x onerror=\"window.__pwned=2\">",
+      "{{DATA}}", "&amp;&lt;x", "]]></title>", "plain0123456789", "<!--", "'\"><svg onload=window.__pwned=4>"};
+  const std::vector<std::string> agents = {"agent<!--<script>", "</script><img src=x onerror=window.__pwned=3>"};
+  std::vector<std::vector<eval::SceneResult>> res(agents.size(), std::vector<eval::SceneResult>(tokens.size()));
+  for (size_t a = 0; a < agents.size(); ++a)
+    for (size_t i = 0; i < tokens.size(); ++i) {
+      auto& r = res[a][i];
+      r.token = tokens[i], r.name = i % 2 ? "kind</script>" : "kind<!--", r.valid = i != 3;
+      if (!r.valid) r.error = "trajectory file '</script><!--' has none";
+      r.row.score = 0.05 + 0.09 * i + 0.01 * a;
+    }
+  report::ReportInput in;
+  in.title = "prix eval </script><!--<script>";
+  in.meta = {{"agent", agents[1]}, {"dataset", "world:<!--<script>"}};
+  for (size_t a = 0; a < agents.size(); ++a) in.agents.push_back({agents[a], &res[a], nullptr});
+  in.load_scene = [](size_t i) -> scene::Scene { throw Error("no scene </script> " + std::to_string(i)); };
+  const char* keep = std::getenv("PRIX_REPORT_HOSTILE_OUT");
+  const fs::path out = keep ? fs::path(keep) : temp_dir("hostile");
+  report::write_html_report(out.string(), in, {});
+  const std::string html = read_file((out / "report.html").string());
+  const std::string open = "<script id=\"prix-data\" type=\"application/json\">";
+  const size_t a = html.find(open);
+  ASSERT_NE(a, std::string::npos);
+  const size_t b = html.find("</script>", a);
+  const std::string data = html.substr(a + open.size(), b - a - open.size());
+  for (const char* raw : {"<", ">", "&", "\u2028", "\u2029"}) EXPECT_EQ(data.find(raw), std::string::npos) << raw;
+  // The page after the data is the template's: the renderer script follows the data element.
+  EXPECT_EQ(html.compare(b, 9 + 9, "</script>\n<script>"), 0) << html.substr(b, 40);
+  EXPECT_EQ(html.find("<title>prix eval &lt;/script&gt;&lt;!--&lt;script&gt;"), html.find("<title>"));
+  const json d = json::parse(data);
+  EXPECT_EQ(d["scenes"]["token"].get<std::vector<std::string>>(), tokens);
+  ASSERT_EQ(d["agents"].size(), agents.size());
+  for (size_t k = 0; k < agents.size(); ++k) EXPECT_EQ(d["agents"][k]["name"], agents[k]);
+  if (!keep) fs::remove_all(out);
+}
+
+TEST(Report, JsonForScriptEscapesOnlyWhatHtmlReads) {
+  EXPECT_EQ(report::json_for_script(R"({"a":"</script><!--&"})"), R"({"a":"\u003c/script\u003e\u003c!--\u0026"})");
+  EXPECT_EQ(report::json_for_script("[\"\u2028\u2029\xe2\x80\xa7\"]"), "[\"\\u2028\\u2029\xe2\x80\xa7\"]");  // U+2027 stays
+  const json j = {{"k", "<>&\u2028\u2029 \u00e9"}};
+  EXPECT_EQ(json::parse(report::json_for_script(j.dump())), j);
+}

@@ -19,5 +19,7 @@ struct PairedMargin {
 
 // Pairs the results by token; scenes invalid for either agent, or present in only one, are left out.
 PairedMargin paired_margin(const std::vector<SceneResult>& a, const std::vector<SceneResult>& b);
+// The same statistics of given per-scene differences (closed-loop scores, paired by the caller).
+PairedMargin paired_margin_of_differences(const std::vector<double>& differences);
 
 }  // namespace prix::eval

@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "prix/eval/agent.h"
 #include "prix/eval/cases.h"
 #include "prix/eval/navsim_eval.h"
 #include "prix/eval/nuscenes.h"
@@ -49,6 +50,15 @@ struct SceneResult {
 
 // Returns the trajectory to score for a scene (throws to mark the scene invalid with a reason).
 using AgentFn = std::function<std::vector<geom::Pose2>(const scene::Scene&, const SceneScorer&)>;
+
+// The scorer's view of an agent: it plans the scene it is given, with that scene's SceneScorer.
+AgentFn scoring_function(AgentPtr agent);
+// Plans made beforehand (Agent::plan_split), looked up by the scene's token; a scene without one
+// is invalid with a reason naming the agent.
+AgentFn planned_function(std::shared_ptr<const std::map<std::string, Plan>> plans, const std::string& agent_name);
+// What `prix eval`, the demo and validation score: the agent's plans of the split's scenes, made
+// up front in batches for an agent that prefers_split, else scene by scene while scoring.
+AgentFn split_scoring_function(const AgentPtr& agent, const scene::SceneSourcePtr& source, const std::string& split);
 
 struct RunOptions {
   ScorerVersion version = ScorerVersion::V1_1;

@@ -96,6 +96,11 @@ std::vector<Failure> failures(const eval::MetricRow& row, eval::ScorerVersion ve
 using eval::metric_names;
 using eval::metric_value;
 
+// JSON text made safe to sit inside <script type="application/json">: every '<', '>', '&' and
+// U+2028 / U+2029 becomes its \uXXXX escape (the same value to JSON.parse), so no string in the
+// data ("</script>", "<!--<script>") can end or re-mode the script element.
+std::string json_for_script(const std::string& dumped);
+
 // Training curves of a run folder (metrics.csv: losses against step; validation.csv: PDMS and
 // sub-scores against epoch, 0-100). Missing files give no chart.
 std::vector<Chart> training_charts(const std::string& run_dir, const std::string& run_name);

@@ -1,0 +1,129 @@
+// prix drive's runner: a misbehaving agent ends its own route (scored 0, reason kept), never the
+// run; the same drive gives the same bytes; an interrupted run resumed gives the uninterrupted
+// run's outputs.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <limits>
+#include <stdexcept>
+
+#include "../common/scratch.h"
+#include "prix/core/atomic_file.h"
+#include "prix/core/error.h"
+#include "prix/eval/drive_runner.h"
+#include "prix/eval/runner.h"
+
+namespace {
+using namespace prix;
+using namespace prix::eval;
+
+world::WorldConfig quiet_world() {
+  world::WorldConfig c;
+  c.render = false;
+  return c;
+}
+
+// Plans like constant velocity until `fail_at` replans, then misbehaves as told.
+class BadAgent final : public Agent {
+ public:
+  enum Mode { Throw, NaN, ShortPlan };
+  BadAgent(Mode m, int fail_at) : mode_(m), fail_at_(fail_at) {}
+  std::string name() const override { return "bad"; }
+  AgentInputs inputs() const override { return AgentInputs::Privileged; }
+  Plan plan(const AgentFrame& f) override {
+    Plan p = constant_velocity_trajectory(*f.scene);
+    if (calls_++ < fail_at_) return p;
+    if (mode_ == Throw) throw std::runtime_error("model exploded");
+    if (mode_ == NaN) p[3].y = std::numeric_limits<double>::quiet_NaN();
+    if (mode_ == ShortPlan) p.pop_back();
+    return p;
+  }
+
+ private:
+  Mode mode_;
+  int fail_at_, calls_ = 0;
+};
+
+const char* kToken = "0000000000000007";
+
+TEST(Drive, AMisbehavingAgentEndsItsRouteWithAReason) {
+  const auto cfg = quiet_world();
+  DriveOptions o;
+  o.duration_s = 5;
+  for (auto [mode, words] : {std::pair<BadAgent::Mode, const char*>{BadAgent::Throw, "model exploded"},
+                             {BadAgent::NaN, "not finite"},
+                             {BadAgent::ShortPlan, "7 poses, expected 8"}}) {
+    BadAgent a(mode, 3);
+    const RouteResult r = drive_route(cfg, kToken, a, o);
+    EXPECT_TRUE(r.failed);
+    EXPECT_NE(r.failure.find(words), std::string::npos) << r.failure;
+    EXPECT_EQ(r.failure_step, 15);  // the fourth replan at 2 Hz
+    EXPECT_EQ(r.cls(), 0.0);
+    EXPECT_EQ(r.driving_score(), 0.0);
+    ASSERT_FALSE(r.scores.infractions.empty());
+    EXPECT_EQ(r.scores.infractions.back().kind, "agent_failure");
+  }
+  // The summary counts it as a zero, not as a missing scene.
+  BadAgent a(BadAgent::Throw, 0);
+  auto bad = drive_route(cfg, kToken, a, o);
+  auto cv = make_constant_velocity_agent();
+  auto good = drive_route(cfg, kToken, *cv, o);
+  const DriveSummary s = summarize_routes({bad, good});
+  EXPECT_EQ(s.routes, 2);
+  EXPECT_EQ(s.failed, 1);
+  EXPECT_NEAR(s.cls, good.cls() / 2, 1e-12);
+}
+
+TEST(Drive, SameDriveSameBytesAndJsonRoundTrips) {
+  const auto cfg = quiet_world();
+  DriveOptions o;
+  o.duration_s = 8;
+  auto a = make_pdm_closed_agent();
+  const RouteResult r1 = drive_route(cfg, kToken, *a, o), r2 = drive_route(cfg, kToken, *a, o);
+  EXPECT_EQ(route_to_json(r1), route_to_json(r2));
+  EXPECT_EQ(r1.steps, 80);
+  EXPECT_EQ(r1.trace.ego.size(), 81u);
+  EXPECT_EQ(r1.plans.size(), 16u);
+  const RouteResult back = route_from_json(route_to_json(r1), "mem");
+  EXPECT_EQ(route_to_json(back), route_to_json(r1));
+  EXPECT_THROW(route_from_json("{\"format\": \"other\"}", "x.json"), Error);
+  EXPECT_THROW(route_from_json("{", "x.json"), Error);
+}
+
+TEST(Drive, ResumedRunEqualsAnUninterruptedOne) {
+  const auto cfg = quiet_world();
+  const std::vector<std::string> tokens = {"0000000000000003", "0000000000000004", "0000000000000005"};
+  auto cv = make_constant_velocity_agent();
+  DriveRunOptions ro;
+  ro.drive.duration_s = 6;
+  ro.progress = false;
+  const std::string full = test_support::scratch_path("drive_full"), cut = test_support::scratch_path("drive_cut");
+  std::filesystem::remove_all(full), std::filesystem::remove_all(cut);
+  ro.routes_dir = full + "/routes/cv";
+  ro.threads = 2;
+  write_drive_outputs(full, {{"cv", drive_split(cfg, tokens, *cv, ro)}}, {"world:x", "test", ro.drive});
+  // "Killed" after the first two routes: only their files exist; resume drives the third.
+  ro.routes_dir = cut + "/routes/cv";
+  ro.threads = 1;
+  drive_split(cfg, {tokens[0], tokens[1]}, *cv, ro);
+  ro.resume = true;
+  write_drive_outputs(cut, {{"cv", drive_split(cfg, tokens, *cv, ro)}}, {"world:x", "test", ro.drive});
+  EXPECT_EQ(read_file(full + "/routes.csv"), read_file(cut + "/routes.csv"));
+  EXPECT_EQ(read_file(full + "/summary.json"), read_file(cut + "/summary.json"));
+  EXPECT_EQ(read_file(full + "/infractions.csv"), read_file(cut + "/infractions.csv"));
+  std::filesystem::remove_all(full), std::filesystem::remove_all(cut);
+}
+
+TEST(Drive, OptionsAreChecked) {
+  DriveOptions o;
+  o.replan_hz = 3;
+  EXPECT_THROW(check_drive_options(o), Error);
+  o.replan_hz = 10;
+  EXPECT_NO_THROW(check_drive_options(o));
+  o.duration_s = 0;
+  EXPECT_THROW(check_drive_options(o), Error);
+  EXPECT_EQ(drive_agent_folder("../checkpoint a/b"), "_._checkpoint_a_b");  // no "/", no leading dot
+}
+
+}  // namespace
