@@ -94,6 +94,7 @@ TEST(HostileConvert, NavsimTokenThatEscapesOutIsRefusedAndNothingIsWrittenOutsid
   // Every 5th frame's token walks out of --out/scenes (to work/elsewhere/ESCAPEDn).
   const NavsimTree t = navsim_tree(work, "[x.__setitem__('token', '../../../../elsewhere/ESCAPED' + str(i)) for i, x in enumerate(f) if i % 5 == 3]");
   const fs::path out = work / "a" / "b" / "out";
+  fs::create_directories(out.parent_path());
   const auto before = listing(work, out);
   auto r = run_command(convert_navsim(t, out));
   EXPECT_NE(r.code, 0) << r.out;
@@ -107,7 +108,7 @@ TEST(HostileConvert, NavsimTokenThatEscapesOutIsRefusedAndNothingIsWrittenOutsid
   EXPECT_FALSE(fs::exists(out / "splits"));  // no split file listing the ../ tokens
 
   // --skip-bad: the refused scenes are skipped and counted; the split holds only what was written.
-  fs::remove_all(work / "a");
+  fs::remove_all(out);
   r = run_command(convert_navsim(t, out, "--skip-bad"));
   ASSERT_EQ(r.code, 0) << r.out;
   EXPECT_EQ(listing(work, out), before);
@@ -212,6 +213,7 @@ TEST_F(HostileConvertNuscenes, SampleTokenThatEscapesOutIsRefused) {
   ASSERT_FALSE(tok.empty());
   rename_everywhere(tok, "../../../../elsewhere/ESCAPED");
   const fs::path out = work_ / "a" / "b" / "out";
+  fs::create_directories(out.parent_path());
   const auto before = listing(work_, out);
   auto r = run_command(convert(out));
   EXPECT_NE(r.code, 0) << r.out;
@@ -219,7 +221,7 @@ TEST_F(HostileConvertNuscenes, SampleTokenThatEscapesOutIsRefused) {
             "prix: error: " + table("sample") + ": sample token '../../../../elsewhere/ESCAPED' is not a plain name (holds '/')\n");
   EXPECT_EQ(listing(work_, out), before);
   EXPECT_FALSE(fs::exists(work_ / "elsewhere"));
-  fs::remove_all(work_ / "a");
+  fs::remove_all(out);
   r = run_command(convert(out, "--skip-bad"));
   ASSERT_EQ(r.code, 0) << r.out;
   EXPECT_EQ(listing(work_, out), before);
