@@ -140,7 +140,9 @@ class Zip {
     if (declared > limit)
       fail("entry '" + name + "' claims " + std::to_string(declared) + " bytes, more than the archive can hold");
     zip_file_t* f = zip_fopen_index(za_, (zip_uint64_t)idx, 0);
-    if (!f) fail("cannot open entry '" + name + "': " + std::string(zip_strerror(za_)));
+    if (!f)
+      fail("cannot open entry '" + name + "': its local header is missing or does not match the directory (a truncated or "
+           "altered file; libzip: " + std::string(zip_strerror(za_)) + ")");
     std::string out;
     char buf[1 << 16];
     while (true) {

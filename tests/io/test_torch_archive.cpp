@@ -4,7 +4,11 @@
 
 #include <cmath>
 #include <cstring>
+#include <cstdio>
 #include <set>
+#include <tuple>
+#include <unistd.h>
+#include <zip.h>
 
 #include "fixture_values.h"
 #include "prix/core/atomic_file.h"
@@ -251,4 +255,80 @@ TEST(Checkpoint, HalfBfloatDoubleToF32) {
   StTensor i;
   i.dtype = DType::I64;
   EXPECT_FALSE(io::to_f32(i));
+}
+
+// Limits on what an archive may demand (issue 35): a compressed storage is refused before it is
+// expanded (a 408 KB .pth expanded to 400 MB took 1 GB), and lying sizes or offsets say what they
+// mean instead of libzip's "No such file".
+namespace {
+// A zip written by libzip itself, each entry deflated or stored as asked.
+std::string libzip_archive(const std::vector<std::tuple<std::string, std::string, bool>>& entries) {
+  const std::string path = ::testing::TempDir() + "/prix_deflated_" + std::to_string(::getpid()) + ".zip";
+  std::remove(path.c_str());
+  int err = 0;
+  zip_t* z = zip_open(path.c_str(), ZIP_CREATE | ZIP_TRUNCATE, &err);
+  EXPECT_NE(z, nullptr);
+  for (auto& [name, bytes, deflate] : entries) {
+    zip_source_t* src = zip_source_buffer(z, bytes.data(), bytes.size(), 0);
+    const zip_int64_t i = zip_file_add(z, name.c_str(), src, ZIP_FL_OVERWRITE);
+    EXPECT_GE(i, 0);
+    zip_set_file_compression(z, (zip_uint64_t)i, deflate ? ZIP_CM_DEFLATE : ZIP_CM_STORE, deflate ? 9 : 0);
+  }
+  EXPECT_EQ(zip_close(z), 0);
+  std::string out = read_file(path);
+  std::remove(path.c_str());
+  return out;
+}
+std::string message_of(const std::string& bytes, const std::string& name) {
+  try {
+    parse_torch_file(std::make_shared<std::string>(bytes), name);
+  } catch (const FileError& e) {
+    return e.what();
+  }
+  return "(no error)";
+}
+// _rebuild_tensor_v2 of a FloatStorage "0" with `n` elements.
+std::string float_tensor_pickle(uint32_t n) {
+  std::string cnt = "J" + std::string(reinterpret_cast<const char*>(&n), 4);
+  return B("\x80\x02" "ctorch._utils\n_rebuild_tensor_v2\n((X\x07\x00\x00\x00" "storage" "ctorch\nFloatStorage\n"
+           "X\x01\x00\x00\x00" "0" "X\x03\x00\x00\x00" "cpu") + cnt + B("tQK\x00") + cnt + B("\x85K\x01\x85\x89)tR.");
+}
+}  // namespace
+
+TEST(TorchArchive, CompressedStoragesAreRefusedBeforeExpanding) {
+  const uint32_t n = 12u << 20;  // 48 MB of zeros deflate to ~50 KB
+  const std::string zeros(size_t(n) * 4, '\0');
+  const std::string bomb = libzip_archive({{"a/data.pkl", float_tensor_pickle(n), false}, {"a/data/0", zeros, true}});
+  EXPECT_LT(bomb.size(), 200u * 1000);
+  EXPECT_EQ(message_of(bomb, "bomb.pth"), "bomb.pth: storage 'a/data/0' is compressed (torch.save stores tensors uncompressed; "
+                                          "refused, as it could expand to 50331648 bytes)");
+  // The same archive stored reads, and a deflated data.pkl (not a storage) is still fine.
+  const std::string small(16, '\0');
+  auto ok = parse_torch_file(std::make_shared<std::string>(libzip_archive({{"a/data.pkl", float_tensor_pickle(4), true},
+                                                                         {"a/data/0", small, false}})), "ok.pth");
+  ASSERT_EQ(ok.root()->kind, K::Tensor);
+  EXPECT_EQ(materialize(*ok.root()->tensor, "ok.pth", "t").numel(), 4);
+}
+
+TEST(TorchArchive, LyingSizesAndOffsetsSayWhatTheyMean) {
+  const std::string pkl = float_tensor_pickle(4);
+  const std::string good = write_stored_zip({{"a/data.pkl", pkl}, {"a/data/0", std::string(16, '\0')}});
+  const size_t cd = good.find(B("PK\x01\x02"));
+  ASSERT_NE(cd, std::string::npos);
+  auto put32 = [](std::string s, size_t at, uint32_t v) {
+    std::memcpy(&s[at], &v, 4);
+    return s;
+  };
+  // zip64 markers (0xffffffff sizes) with no zip64 record: libzip said "No such file".
+  std::string z64 = put32(put32(good, cd + 20, 0xffffffffu), cd + 24, 0xffffffffu);
+  EXPECT_EQ(message_of(z64, "z64.pth"), "z64.pth: not a readable zip archive: its directory does not match its data (a truncated "
+                                        "or altered file; libzip: No such file)");
+  // A local header offset past the data.
+  EXPECT_EQ(message_of(put32(good, cd + 42, 0x7fffffu), "off.pth"),
+            "off.pth: cannot open entry 'a/data.pkl': its local header is missing or does not match the directory (a truncated or "
+            "altered file; libzip: Invalid argument)");
+  // The central directory's size.
+  const size_t eocd = good.rfind(B("PK\x05\x06"));
+  EXPECT_EQ(message_of(put32(good, eocd + 12, 0x7fffffffu), "cd.pth").find("cd.pth: not a readable zip archive: its directory does not match"),
+            0u);
 }
