@@ -56,6 +56,8 @@ std::vector<double> parse_status(const std::string& s) {
     double x = std::strtod(tok.c_str(), &end);
     if (end == tok.c_str() || *end) throw prix::Error("--status: '" + tok + "' is not a number");
     if (!std::isfinite(x)) throw prix::Error("--status: value '" + tok + "' is not finite");
+    // The model reads float32: 1e308 overflowed in LibTorch with a message that named no option.
+    if (std::fabs(x) > 3.4e38) throw prix::Error("--status: value '" + tok + "' is out of range (beyond float32, the model's input)");
     v.push_back(x);
   }
   if (v.size() != 5)

@@ -69,6 +69,8 @@ int64_t as_int(const Value* v, const Where& w, const std::string& key) {
     if ((d == "<i4") && a.bytes.size() == 4) return rd(int32_t{});
     if ((d == "<u4") && a.bytes.size() == 4) return rd(uint32_t{});
   }
+  if (v->is(K::BigInt))  // a Python int past 64 bits (e.g. a timestamp of 10^30)
+    w.fail(key, "integer out of range (" + std::to_string(v->s.size()) + " bytes; at most 64 bits)");
   w.fail(key, std::string("expected an integer, got ") + io::kind_name(v->kind));
 }
 

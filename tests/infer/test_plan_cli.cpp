@@ -149,6 +149,10 @@ TEST_F(PlanCli, BadInputsGiveOneClearErrorLine) {
   r = plan(images(), "7 8 0 0 0");
   one_line(r);
   EXPECT_NE(r.out.find("cmd must be"), std::string::npos) << r.out;
+  // beyond float32: the error names --status (was LibTorch's "cannot be converted to type float without overflow")
+  r = plan(images(), "1 1e308 0 0 0");
+  one_line(r);
+  EXPECT_NE(r.out.find("prix: error: --status: value '1e308' is out of range"), std::string::npos) << r.out;
   // finite but absurd: never a plan of NaN with exit 0
   r = plan(images(), "1 1e30 0 0 0");
   EXPECT_NE(r.code, 0) << r.out;

@@ -265,3 +265,13 @@ TEST(HostileNavsim, AFrameTokenThatIsNotAPlainNameIsRefused) {
       << m;
   fs::remove_all(dir);
 }
+
+TEST(HostileNavsim, ATimestampPast64BitsNamesTheField) {
+  std::string log;
+  const std::string dir = navsim_copy("bigint", "f[0].__setitem__('timestamp', 10**30)", &log);
+  const std::string m = error_of([&] { NavsimSource src(parse_navsim_spec(dir + ",split=mini")); });
+  // was: "expected an integer, got int"
+  EXPECT_EQ(m.rfind(log + ": frame 0 (token ", 0), 0u) << m;
+  EXPECT_NE(m.find("): key 'timestamp': integer out of range (13 bytes; at most 64 bits)"), std::string::npos) << m;
+  fs::remove_all(dir);
+}
