@@ -51,6 +51,7 @@ find_package(PROJ REQUIRED CONFIG)  # nuPlan GeoPackage maps: layer CRS -> the m
 find_package(Threads REQUIRED)
 find_package(OpenSSL REQUIRED COMPONENTS Crypto)  # SHA-1 of golden-case names (NAVSIM-style tokens)
 find_package(JPEG REQUIRED)  # strict JPEG decoding and encoding (core/image_io): libjpeg-turbo, as OpenCV uses
+find_package(GIF REQUIRED)   # the closed-loop report's animated replays (report/drive_report)
 find_package(PNG REQUIRED)   # PNG reading / writing (core/image_io); OpenCV's imgcodecs only in the tensor module and tests
 # libzip reads torch's zip checkpoints. Debian's libzip CMake config also demands the zip tools
 # (libzip-tools), so it is found through pkg-config instead.
@@ -115,13 +116,13 @@ prix_area(eval DEPS prix_scene prix_world prix_io opencv_core opencv_imgproc)
 target_link_libraries(prix_eval PRIVATE OpenSSL::Crypto)
 prix_area(viz DEPS prix_scene opencv_core opencv_imgproc)
 # The HTML report (torch-free): its page template is compiled in from src/report/assets.
-prix_area(report DEPS prix_eval prix_viz)
+prix_area(report DEPS prix_eval prix_viz GIF::GIF)
 set(PRIX_REPORT_ASSETS ${PROJECT_SOURCE_DIR}/src/report/assets)
 add_custom_command(OUTPUT ${CMAKE_BINARY_DIR}/generated/report_assets.cpp
   COMMAND ${CMAKE_COMMAND} -DASSET_DIR=${PRIX_REPORT_ASSETS} -DOUT=${CMAKE_BINARY_DIR}/generated/report_assets.cpp
           -P ${PRIX_REPORT_ASSETS}/embed.cmake
   DEPENDS ${PRIX_REPORT_ASSETS}/embed.cmake ${PRIX_REPORT_ASSETS}/template.html ${PRIX_REPORT_ASSETS}/report.css
-          ${PRIX_REPORT_ASSETS}/report.js
+          ${PRIX_REPORT_ASSETS}/report.js ${PRIX_REPORT_ASSETS}/drive.html ${PRIX_REPORT_ASSETS}/drive.js
   COMMENT "Embedding the report page template")
 target_sources(prix_report PRIVATE ${CMAKE_BINARY_DIR}/generated/report_assets.cpp)
 target_compile_definitions(prix_report PRIVATE PRIX_VERSION_STRING="0.1.0")

@@ -5,7 +5,7 @@ PKGS=(build-essential cmake ninja-build ccache pkg-config
       libtorch-dev libopenblas0-pthread libgloo-dev
       libopencv-core-dev libopencv-imgproc-dev libopencv-imgcodecs-dev
       libgeos-dev libyaml-cpp-dev nlohmann-json3-dev libcli11-dev libsqlite3-dev
-      libgtest-dev libzip-dev pkg-config libjpeg-dev libpng-dev libssl-dev libproj-dev)
+      libgtest-dev libzip-dev pkg-config libjpeg-dev libpng-dev libgif-dev libssl-dev libproj-dev)
 # The NAVSIM test fixture (tests/fixtures/navsim/*.py) is written by Debian's python3.
 PKGS+=(python3 python3-numpy python3-pil python3-pyproj)
 # The report's browser test (tests/browser/report_test.js): Debian's chromium, headless.

@@ -22,6 +22,7 @@
 #include "prix/eval/drive_runner.h"
 #include "prix/eval/paired_margin.h"
 #include "prix/eval/runner.h"
+#include "prix/report/drive_report.h"
 #include "prix/report/report.h"
 #include "prix/torchutil/runtime.h"
 #include "prix/train/anchors.h"
@@ -51,7 +52,7 @@ constexpr int kDemoScenes = 1800;
 constexpr double kDemoValFraction = 0.055, kDemoTestFraction = 0.50;
 // The closed-loop table: the first test scenes, each driven 15 s (docs/closed-loop.md, "The
 // demo's table" gives the cost per agent).
-constexpr int kDemoDriveScenes = 150, kQuickDriveScenes = 6;
+constexpr int kDemoDriveScenes = 120, kQuickDriveScenes = 6;
 
 struct Opts {
   std::string out;
@@ -118,6 +119,8 @@ std::string closed_loop_markdown(const nlohmann::ordered_json& cl) {
                   j["comfort"].get<double>(), coll, inf("red_light"), inf("off_road"));
     md += buf;
   }
+  md += "\nReplays (time slider, cameras) of each agent's worst routes: `drive/report.html`; videos in `drive/videos/`; "
+        "every route in `drive/routes.csv`.\n";
   md += "\nprix-tiny's closed-loop margin (paired by scene, ± standard error):";
   for (auto& [k, m] : cl["margins"].items()) {
     std::snprintf(buf, sizeof buf, " %s: CLS %+.1f ± %.1f, DS %+.1f ± %.1f;", k.substr(std::string("prix-tiny - ").size()).c_str(),
@@ -341,6 +344,10 @@ prix::app::Verb v("demo", prix::app::tensor_verb_help("demo"), [](CLI::App& sub)
         driven.push_back({a, eval::drive_split(wcfg, drive_tokens, *agents_by_name[a], dro)});
       }
       eval::write_drive_outputs(out + "/drive", driven, {source->name(), "test", dro.drive});
+      std::vector<report::DrivenAgent> da;
+      for (auto& [a, routes] : driven) da.push_back({a, agents_by_name[a].get(), &routes});
+      report::report_drive_run(out + "/drive", wcfg, da, dro.drive, o->quick ? 1 : 2,
+                               {{"data", source->name()}, {"split", "test"}, {"scenes", std::to_string(n)}}, "prix demo: closed loop");
       closed = closed_loop_summary(driven);
       summary["closed_loop"] = closed["agents"];  // keyed by the agent names of "agents"
       summary["closed_loop_margins"] = closed["margins"];
@@ -445,7 +452,7 @@ prix::app::Verb v("demo", prix::app::tensor_verb_help("demo"), [](CLI::App& sub)
     md += "Per-agent reports (scenes.csv with the reason of every zero, worst scenes): `eval/<agent>/`.\n";
     write_file_atomic(out + "/summary.md", md);
     std::printf("\n%s", md.substr(0, md.find("\n## Training")).c_str());
-    std::printf("report: %s/report.html (summary.md, summary.json, pictures/, runs/, eval/)\n", out.c_str());
+    std::printf("report: %s/report.html (summary.md, summary.json, pictures/, runs/, eval/; closed loop: drive/report.html)\n", out.c_str());
     return 0;
   });
 });

@@ -11,6 +11,7 @@
 #include "prix/data/source_spec.h"
 #include "prix/eval/agent.h"
 #include "prix/eval/drive_runner.h"
+#include "prix/report/drive_report.h"
 #include "verb.h"
 
 namespace {
@@ -20,7 +21,7 @@ using namespace prix;
 struct Opts {
   std::string data, split = "test", agent, out, traffic = "reactive";
   double duration_s = 15.0, replan_hz = 2.0;
-  int threads = 1, scenes = 0, denoising_steps = 2;
+  int threads = 1, scenes = 0, denoising_steps = 2, replays = 3;
   bool resume = false, hide_hazards = false, no_progress = false;
 };
 
@@ -51,6 +52,9 @@ prix::app::Verb v("drive", "closed-loop driving in the synthetic world: CLS (nuP
   sub.add_flag("--hide-hazards", o->hide_hazards,
                "render the cameras without the scenario's hazard (the world keeps it): how much of the driving the "
                "cameras carry (use on a world generated with the same probe, or expect step 0 to differ)");
+  sub.add_option("--replays", o->replays,
+                 "report.html replays (time slider, cameras) and videos/*.gif of the N worst routes")
+      ->capture_default_str()->check(CLI::Range(0, 1000));
   sub.add_flag("--no-progress", o->no_progress, "no progress bar");
   return std::function<int()>([o]() -> int {
     const auto t0 = std::chrono::steady_clock::now();
@@ -86,6 +90,11 @@ prix::app::Verb v("drive", "closed-loop driving in the synthetic world: CLS (nuP
     meta.split = o->split;
     auto routes = eval::drive_split(cfg, tokens, *agent, ro);
     eval::write_drive_outputs(o->out, {{agent->name(), routes}}, meta);
+    const auto st = report::report_drive_run(
+        o->out, cfg, {{agent->name(), agent.get(), &routes}}, meta.drive, o->replays,
+        {{"data", meta.data}, {"split", o->split}, {"agent", agent->name()}, {"traffic", o->traffic},
+         {"duration", std::to_string((int)o->duration_s) + " s"}, {"replanning", std::to_string(o->replan_hz).substr(0, 4) + " Hz"}});
+    std::printf("report: %s/report.html (%.1f MB, %zu videos in videos/)\n", o->out.c_str(), st.html_bytes / 1e6, st.videos.size());
     const auto s = eval::summarize_routes(routes);
     const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     int replans = 0;

@@ -57,7 +57,7 @@ RouteResult drive_route(const world::WorldConfig& cfg, const std::string& token,
   };
   for (int k = 0; k < steps; ++k) {
     if (k % every == 0) {
-      scene::Scene s = w.observe(images);
+      scene::Scene s = w.observe(images || opt.keep_frames);  // replays show the cameras of every agent
       if (k == 0) {
         r.weather = s.weather;
         st = initial_sim_state(s.current());  // the scene's own (millimetre-snapped) start state

@@ -1,7 +1,7 @@
-# Build step: src/report/assets/{template.html,report.css,report.js} -> one .cpp of raw strings,
+# Build step: src/report/assets/{template.html,report.css,report.js,drive.html,drive.js} -> one .cpp of raw strings,
 # so that the prix binary writes reports without any installed data.
 set(_out "// Generated from src/report/assets by embed.cmake; do not edit.\nnamespace prix::report::assets {\n")
-foreach(pair "kTemplate;template.html" "kCss;report.css" "kJs;report.js")
+foreach(pair "kTemplate;template.html" "kCss;report.css" "kJs;report.js" "kDriveTemplate;drive.html" "kDriveJs;drive.js")
   list(GET pair 0 _name)
   list(GET pair 1 _file)
   file(READ "${ASSET_DIR}/${_file}" _text)
