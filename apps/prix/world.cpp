@@ -6,6 +6,7 @@
 
 #include "prix/core/error.h"
 #include "prix/core/log.h"
+#include "prix/core/run_lock.h"
 #include "prix/eval/curation.h"
 #include "prix/world/dataset.h"
 #include "show.h"
@@ -55,6 +56,8 @@ static prix::app::Verb world_verb("world", "synthetic driving world: generate a 
       if (cfg.curation.enabled) d.filter = eval::curation_filter(cfg.curation);
       d.out = o->out, d.scenes = o->scenes, d.seed = o->seed, d.shards = o->shards, d.shard = o->shard;
       d.threads = o->threads, d.progress = !o->no_progress, d.hide_hazards = o->hide_hazards;
+      // Two generators of one shard into one folder would interleave their scenes and manifests.
+      RunLock lock(o->out, o->shards > 1 ? ".lock.shard-" + std::to_string(o->shard) + "-of-" + std::to_string(o->shards) : ".lock");
       log_info("world generate: seed " + std::to_string(o->seed) + ", " + std::to_string(o->scenes) + " scenes -> " + o->out);
       auto st = world::generate_dataset(cfg, d);
       char buf[200];

@@ -21,7 +21,7 @@ std::string host_name() {
 }
 }  // namespace
 
-RunLock::RunLock(const std::string& dir) : path_(dir + "/.lock") {
+RunLock::RunLock(const std::string& dir, const std::string& name) : path_(dir + "/" + name) {
   make_dirs(dir);
   const std::string me = std::to_string(::getpid()) + " " + host_name() + "\n";
   for (int attempt = 0; attempt < 3; ++attempt) {

@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <filesystem>
 #include <functional>
+#include <unistd.h>
 
 #include "../common/run_command.h"
 #include "../common/scratch.h"
@@ -94,4 +95,26 @@ TEST(HostileCli, ANegativeSeedIsRefused) {
         << r.out;
     EXPECT_FALSE(fs::exists(out));
   }
+}
+
+TEST(HostileCli, WorldGenerateTakesTheRunLock) {
+  const fs::path out = test_support::scratch_path("world_lock");
+  fs::remove_all(out);
+  fs::create_directories(out);
+  write_file_atomic((out / ".lock").string(), std::to_string(::getpid()) + "\n");  // held by this live process
+  const std::string gen = std::string(PRIX_BINARY) + " world generate --config " + PRIX_SOURCE_DIR +
+                          "/configs/world/default.yaml --scenes 1 --seed 3 --no-progress --out " + out.string();
+  auto r = test_support::run_command(gen);
+  EXPECT_NE(r.code, 0) << r.out;
+  EXPECT_NE(r.out.find("prix: error: " + out.string() + ": the run folder is in use by process " + std::to_string(::getpid())),
+            std::string::npos) << r.out;
+  EXPECT_FALSE(fs::exists(out / "manifest.json"));
+  // The shards of one generation share the folder by design: each takes its own lock.
+  write_file_atomic((out / ".lock.shard-1-of-2").string(), std::to_string(::getpid()) + "\n");
+  r = test_support::run_command(gen + " --shards 2 --shard 0");
+  EXPECT_EQ(r.code, 0) << r.out;
+  EXPECT_FALSE(fs::exists(out / ".lock.shard-0-of-2"));  // released
+  r = test_support::run_command(gen + " --shards 2 --shard 1");
+  EXPECT_NE(r.out.find("the run folder is in use by process"), std::string::npos) << r.out;
+  fs::remove_all(out);
 }

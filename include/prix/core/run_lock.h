@@ -9,7 +9,9 @@ namespace prix {
 class RunLock {
  public:
   // Throws prix::Error naming the folder and the holder's pid when another live process holds it.
-  explicit RunLock(const std::string& dir);
+  // `name`: the lock file in DIR; processes that share a folder by design (the shards of one
+  // `world generate`) each take their own (".lock.shard-2-of-4").
+  explicit RunLock(const std::string& dir, const std::string& name = ".lock");
   ~RunLock();
   RunLock(const RunLock&) = delete;
   RunLock& operator=(const RunLock&) = delete;
