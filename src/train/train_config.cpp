@@ -104,6 +104,28 @@ TrainConfig TrainConfig::from_reader(ConfigReader& r) {
   return c;
 }
 
+std::string override_epochs(TrainConfig& c, int epochs, const std::string& source) {
+  if (epochs < 1) throw Error(source + ": --epochs " + std::to_string(epochs) + " must be at least 1");
+  c.epochs = epochs;
+  std::string note;
+  auto& s = c.schedule;
+  if (s.type == "warmup_cos" && s.cosine_epochs == 0 && epochs <= s.warmup_epochs) {
+    const int was = s.warmup_epochs;
+    if (epochs >= 2) {
+      s.warmup_epochs = epochs - 1;
+      note = "--epochs " + std::to_string(epochs) + ": warm-up shortened from " + std::to_string(was) + " to " +
+             std::to_string(s.warmup_epochs) + " epoch(s) to fit the run";
+    } else {
+      s.type = "constant";
+      s.warmup_epochs = 0;
+      note = "--epochs 1: a one-epoch smoke run: no warm-up (the recipe's is " + std::to_string(was) +
+             " epoch(s)), constant learning rate at the recipe's base";
+    }
+  }
+  c = TrainConfig::from_string(c.to_yaml(), source);  // the recipe's own checks, on the result
+  return note;
+}
+
 TrainConfig TrainConfig::from_file(const std::string& path) {
   ConfigReader r = ConfigReader::from_file(path);
   return from_reader(r);

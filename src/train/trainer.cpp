@@ -83,8 +83,8 @@ TrainRunResult run_training(const TrainRunOptions& opt) {
   if (opt.epochs < 0) throw Error("train: --epochs " + std::to_string(opt.epochs) + " must be positive (0 = the recipe's)");
   if (opt.epochs > 0) {
     // An override goes through the recipe's own checks (schedule vs epochs) before any work.
-    tcfg.epochs = opt.epochs;
-    tcfg = TrainConfig::from_string(tcfg.to_yaml(), opt.train_config + " with --epochs " + std::to_string(opt.epochs));
+    const std::string note = override_epochs(tcfg, opt.epochs, opt.train_config + " with --epochs " + std::to_string(opt.epochs));
+    if (!note.empty()) log_info("train: " + note);
   }
   const int threads = set_threads(opt.threads);
   if (!(opt.dist_timeout_s > 0) || opt.dist_timeout_s > 86400)

@@ -95,7 +95,8 @@ TEST(TrainCli, TrainsScoresAndRejectsBadRecipes) {
   EXPECT_NE(locked.code, 0);
   EXPECT_NE(locked.out.find("in use by process " + std::to_string(::getpid())), std::string::npos) << locked.out;
   fs::remove(fs::path(run) / ".lock");
-  // --epochs below the recipe's warm-up and eps 0 fail before any work, naming the problem
+  // --epochs below the recipe's warm-up is a smoke run that says so (issue 35: it was refused);
+  // eps 0 fails before any work, naming the problem
   {
     std::ofstream r(dir / "warm.yaml");
     r << "epochs: 4\nschedule: {type: warmup_cos, warmup_epochs: 2}\n";
@@ -104,9 +105,12 @@ TEST(TrainCli, TrainsScoresAndRejectsBadRecipes) {
   }
   auto warm = sh(bin + " train --model prix-tiny --train " + (dir / "warm.yaml").string() + " --data " + (dir / "world").string() +
                  " --out " + (dir / "run3").string() + " --epochs 1");
-  EXPECT_NE(warm.code, 0);
-  EXPECT_NE(warm.out.find("with --epochs 1"), std::string::npos) << warm.out;
-  EXPECT_FALSE(fs::exists(dir / "run3" / "checkpoints"));
+  EXPECT_EQ(warm.code, 0) << warm.out;
+  EXPECT_NE(warm.out.find("train: --epochs 1: a one-epoch smoke run: no warm-up (the recipe's is 2 epoch(s)), constant learning "
+                          "rate at the recipe's base"),
+            std::string::npos)
+      << warm.out;
+  EXPECT_TRUE(fs::exists(dir / "run3" / "checkpoints" / "final.safetensors")) << warm.out;
   auto eps = sh(bin + " train --model prix-tiny --train " + (dir / "eps.yaml").string() + " --data " + (dir / "world").string() +
                 " --out " + (dir / "run4").string());
   EXPECT_NE(eps.code, 0);

@@ -76,4 +76,11 @@ struct TrainConfig {
   std::string to_yaml() const;
 };
 
+// `prix train --epochs N` over a recipe: the recipe's checks run again on the result, and a
+// warm-up that no longer fits the shorter run (warmup_cos whose cosine is the run's epochs) is
+// shortened to N - 1 epochs, or, for a one-epoch smoke run, the constant base rate is used.
+// Returns what was changed in words (for a log line), "" when the schedule is kept.
+std::string override_epochs(TrainConfig& c, int epochs, const std::string& source);
+
+
 }  // namespace prix::train
