@@ -12,6 +12,8 @@
 #include "prix/core/error.h"
 #include "prix/data/source_spec.h"
 #include "prix/eval/cases.h"
+#include "prix/eval/compare.h"
+#include "prix/eval/drive_runner.h"
 #include "prix/eval/navsim_submission.h"
 #include "prix/eval/nuscenes_scene.h"
 #include "prix/eval/runner.h"
@@ -26,7 +28,8 @@ using namespace prix::eval;
 using prix::eval::AgentFrame;
 
 struct Opts {
-  std::string cases, data, split = "test", agent, metric, out, traffic;  // traffic "": the mode's default
+  std::string cases, data, split = "test", agent, metric, out, traffic;
+  std::vector<std::string> agents;  // --agent, repeatable  // traffic "": the mode's default
   bool two_stage = false;
   int threads = 1, worst = 5, bench = 0;
   report::ReportOptions report;
@@ -37,6 +40,7 @@ struct Opts {
   const CLI::Option* denoising_steps_opt = nullptr;  // given on the command line: its count()
   bool allow_invalid = false;
   std::string submission, submission_format;
+  std::vector<std::string> compare;  // two finished runs
   SubmissionMeta meta;
 };
 
@@ -237,12 +241,138 @@ int eval_nuscenes_data(const Opts& o) {
   return 0;
 }
 
+// One agent scored on a --data split: the report folder as it has always been. With `collect`
+// (several --agent), the results go there and report.html is left to the caller.
+struct Collected {
+  std::string name;
+  std::vector<SceneResult> res;
+  AgentFn fn;
+};
+int eval_data(Opts& o, const RunOptions& opt, SubmissionFormat sub_format, std::chrono::steady_clock::time_point t0,
+              std::vector<Collected>* collect, std::vector<report::SceneInfo>* info_out = nullptr) {
+    const auto source = data::open_scene_source(o.data);
+    // Two-stage: the split's groups (checked before any work), scored as the split <split>_two_stage.
+    std::vector<TwoStageEntry> groups;
+    if (o.two_stage) {
+      groups = source->two_stage_groups(o.split);
+      if (groups.empty()) throw Error("--two-stage: split '" + o.split + "' of " + source->name() + " has no scenes");
+      o.split += "_two_stage";
+    }
+    const AgentPtr planner = make_agent(o, false);
+    AgentFn agent;
+    ScenePlan plan;
+    if (planner->prefers_split()) {  // a trained model: plan every scene of the split first (batched), then score
+      auto planned_split = std::make_shared<const std::map<std::string, Plan>>(planner->plan_split(source, o.split));
+      agent = planned_function(planned_split, planner->name());
+      plan = [planned_split, name = planner->name()](const scene::Scene& s) {
+        auto it = planned_split->find(s.token);
+        if (it == planned_split->end()) throw Error(name + ": no trajectory for scene " + s.token);
+        return it->second;
+      };
+    } else {
+      agent = scoring_function(planner);
+      if (o.agent != "pdm-closed") plan = [planner](const scene::Scene& s) { return planner->plan({&s, nullptr}); };
+    }
+    auto planned = std::make_shared<Planned>();
+    if (!o.submission.empty()) agent = recording(agent, planned);
+    const auto ids = source->tokens(o.split);
+    std::vector<report::SceneInfo> info(ids.size());
+    auto res = score_scenes(ids.size(), [&](size_t i) {
+          auto s = source->load(ids[i], false);
+          info[i] = {s.scenario, s.weather};
+          return s;
+        }, agent, opt, [&](size_t i) { return ids[i]; });
+    std::map<std::string, std::string> extra = {{"data", source->name()}, {"split", o.split}, {"agent", o.agent},
+                                                {"traffic", o.traffic}};
+    if (o.denoising_steps_opt->count() > 0) extra["denoising_steps"] = std::to_string(o.denoising_steps);
+    if (o.two_stage) {
+      const TwoStageSummary ts = aggregate_two_stage(res, groups);
+      char buf[64];
+      std::snprintf(buf, sizeof buf, "%.6f", ts.epdms), extra["two_stage_epdms"] = buf;
+      std::snprintf(buf, sizeof buf, "%.6f", ts.stage1), extra["two_stage_stage1_mean"] = buf;
+      std::snprintf(buf, sizeof buf, "%.6f", ts.stage2), extra["two_stage_stage2_weighted_mean"] = buf;
+      extra["two_stage_entries"] = std::to_string(ts.used) + " of " + std::to_string(ts.entries);
+      std::printf("two-stage EPDMS %.4f (%.2f on 0-100) over %d of %d groups (stage 1 mean %.4f, stage 2 weighted mean %.4f)%s\n",
+                  ts.epdms, 100 * ts.epdms, ts.used, ts.entries, ts.stage1, ts.stage2,
+                  ts.left_out_scenes ? (", " + std::to_string(ts.left_out_scenes) + " scene(s) without a valid pair left out").c_str()
+                                     : "");
+    }
+    double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    if (!o.submission.empty()) extra["submission"] = o.submission;
+    write_navsim_report(o.out, res, opt, extra, wall);
+    if (collect) {
+      collect->push_back({planner->name(), res, agent});
+      if (info_out) *info_out = info;
+    } else {
+      write_report(o, res, planner->name(), agent, opt.version,
+                 {{"dataset", source->name()}, {"split", o.split}, {"agent", o.agent},
+                  {"seed", std::to_string(o.report.seed) + " (picture sample)"}},
+                 info, [&](size_t i) { return source->load(ids[i], true); });
+    }
+    double s = 0;
+    int n = 0;
+    for (auto& r : res)
+      if (r.valid) s += r.row.score, ++n;
+    std::printf("%d/%zu valid scenes, mean score %.4f (%.2f on 0-100) -> %s\n", n, res.size(), n ? s / n : 0.0,
+                n ? 100 * s / n : 0.0, o.out.c_str());
+    if (!o.submission.empty()) write_submission(o, sub_format, ids, res, *planned, plan, *source);
+    return report_invalid(res, o.allow_invalid);
+}
+
+// Several --agent on one split: each agent's report folder in OUT/<agent>/, and one summary.json
+// and one report.html with all of them at OUT.
+int eval_data_agents(Opts& o, const RunOptions& opt, SubmissionFormat sub_format, std::chrono::steady_clock::time_point t0) {
+  if (!o.submission.empty()) throw Error("--submission writes one agent's plans: give one --agent");
+  if (o.two_stage) throw Error("--two-stage scores one agent at a time: give one --agent");
+  std::vector<Collected> all;
+  std::vector<report::SceneInfo> info;
+  nlohmann::ordered_json summary;
+  summary["data"] = o.data, summary["split"] = o.split, summary["agents"] = nlohmann::ordered_json::object();
+  int rc = 0;
+  for (auto& a : o.agents) {
+    Opts one = o;
+    one.agent = a;
+    one.agents = {a};
+    one.out = o.out + "/" + eval::drive_agent_folder(a);
+    one.no_report = true;
+    std::printf("agent %s -> %s\n", a.c_str(), one.out.c_str());
+    rc |= eval_data(one, opt, sub_format, t0, &all, &info);
+    const ScoreSummary sm = summarize(all.back().res, opt.version);
+    nlohmann::ordered_json j;
+    j["score"] = sm.valid ? nlohmann::ordered_json(sm.score) : nlohmann::ordered_json(nullptr);
+    for (auto& [k, v] : sm.metrics) j["metrics"][k] = v;
+    j["valid_scenes"] = sm.valid, j["invalid_scenes"] = sm.invalid, j["folder"] = eval::drive_agent_folder(a);
+    summary["agents"][all.back().name] = j;
+  }
+  write_file_atomic(o.out + "/summary.json", summary.dump(1) + "\n");
+  if (!o.no_report) {
+    const auto source = data::open_scene_source(o.data);
+    const auto ids = source->tokens(o.split);
+    report::ReportInput in;
+    in.title = "prix eval";
+    in.version = opt.version;
+    in.meta = {{"dataset", source->name()}, {"split", o.split}, {"agents", std::to_string(all.size())},
+               {"seed", std::to_string(o.report.seed) + " (picture sample)"}};
+    for (auto& c : all) in.agents.push_back({c.name, &c.res, c.fn});
+    in.scenes = info;
+    in.load_scene = [&](size_t i) { return source->load(ids[i], true); };
+    auto st = report::write_html_report(o.out, in, o.report);
+    for (auto& w : st.warnings) std::fprintf(stderr, "prix eval: report: %s\n", w.c_str());
+    std::printf("report: %s/report.html (%zu agents, %.1f MB)\n", o.out.c_str(), all.size(), st.html_bytes / 1e6);
+  }
+  return rc;
+}
+
 prix::app::Verb v("eval", "score agents with PDMS / EPDMS / nuScenes", [](CLI::App& sub) {
   auto o = std::make_shared<Opts>();
   sub.add_option("--cases", o->cases, "folder (or file) of golden cases: navsim-case/1 or nuscenes-plan-case/1");
   sub.add_option("--data", o->data, "scene source: world:DIR (or a dataset folder), navsim:ROOT[,split=,filter=,maps=] or nuscenes:ROOT[,version=v1.0-mini]");
   sub.add_option("--split", o->split, "split to score (with --data)")->capture_default_str();
-  sub.add_option("--agent", o->agent, "expert | constant-velocity | pdm-closed | checkpoint:WEIGHTS | FILE (.safetensors / .json); default with --cases: the case's own trajectory");
+  sub.add_option("--agent", o->agents,
+                 "expert | constant-velocity | pdm-closed | checkpoint:WEIGHTS | FILE (.safetensors / .json); default with "
+                 "--cases: the case's own trajectory. Several (--agent A --agent B, with --data): each in OUT/<agent>/, one "
+                 "summary.json and report.html with all")
+      ->take_all();
   sub.add_option("--metric", o->metric, "pdms | epdms | nuscenes (default: pdms; nuscenes for nuScenes cases)");
   sub.add_option("--traffic", o->traffic,
                  "EPDMS traffic: non-reactive (log replay; one-stage default) or reactive (NAVSIM v2.2's IDM vehicles; "
@@ -280,10 +410,25 @@ prix::app::Verb v("eval", "score agents with PDMS / EPDMS / nuScenes", [](CLI::A
   sub.add_option("--email", o->meta.email, "submission: contact e-mail (default empty)");
   sub.add_option("--institution", o->meta.institution, "submission: institution (default empty)");
   sub.add_option("--country", o->meta.country, "submission: country / region (default empty)");
+  sub.add_option("--compare", o->compare,
+                 "put two finished eval runs side by side instead of scoring: R1 R2 (their scenes.csv), paired by scene, "
+                 "with the per-scene differences' means and standard errors -> OUT/compare.md / compare.json")
+      ->expected(2);
   sub.add_option("--bench", o->bench, "also score N perturbed copies of every trajectory and report trajectories/s/core")
       ->check(CLI::Range(0, 10000000));
   return std::function<int()>([o]() -> int {
-    if (o->cases.empty() == o->data.empty()) throw Error("give exactly one of --cases DIR or --data DIR");
+    if (o->agents.size() == 1) o->agent = o->agents[0];
+    if (o->agents.size() > 1 && o->data.empty()) throw Error("several --agent need --data (one split, every agent on it)");
+    if (o->agents.size() > 1 && o->metric == "nuscenes") throw Error("--metric nuscenes scores one --agent at a time");
+    if (!o->compare.empty()) {
+      if (!o->cases.empty() || !o->data.empty() || !o->agent.empty())
+        throw Error("--compare R1 R2 reads two finished runs: it takes no --data, --cases or --agent");
+      const RunComparison c = compare_runs(o->compare[0], o->compare[1]);
+      write_comparison(o->out, c);
+      std::printf("%s-> %s/compare.md, compare.json\n", comparison_table(c).c_str(), o->out.c_str());
+      return 0;
+    }
+    if (o->cases.empty() == o->data.empty()) throw Error("give exactly one of --cases DIR or --data DIR (or --compare R1 R2)");
     if (!o->metric.empty() && o->metric != "pdms" && o->metric != "epdms" && o->metric != "nuscenes")
       throw Error("unknown --metric '" + o->metric + "': use pdms, epdms or nuscenes");
     RunOptions opt;
@@ -323,7 +468,8 @@ prix::app::Verb v("eval", "score agents with PDMS / EPDMS / nuScenes", [](CLI::A
     } else if (!o->submission_format.empty()) {
       throw Error("--submission-format needs --submission FILE");
     }
-    if (o->denoising_steps_opt->count() > 0 && !is_checkpoint_spec(o->agent))
+    if (o->denoising_steps_opt->count() > 0 &&
+        std::none_of(o->agents.begin(), o->agents.end(), [](const std::string& a) { return is_checkpoint_spec(a); }))
       throw Error("--denoising-steps applies to a trained model: it needs --agent checkpoint:WEIGHTS");
     auto t0 = std::chrono::steady_clock::now();
     if (!o->cases.empty()) {
@@ -377,68 +523,8 @@ prix::app::Verb v("eval", "score agents with PDMS / EPDMS / nuScenes", [](CLI::A
       return 0;
     }
     if (o->metric == "nuscenes") return eval_nuscenes_data(*o);
-    const auto source = data::open_scene_source(o->data);
-    // Two-stage: the split's groups (checked before any work), scored as the split <split>_two_stage.
-    std::vector<TwoStageEntry> groups;
-    if (o->two_stage) {
-      groups = source->two_stage_groups(o->split);
-      if (groups.empty()) throw Error("--two-stage: split '" + o->split + "' of " + source->name() + " has no scenes");
-      o->split += "_two_stage";
-    }
-    const AgentPtr planner = make_agent(*o, false);
-    AgentFn agent;
-    ScenePlan plan;
-    if (planner->prefers_split()) {  // a trained model: plan every scene of the split first (batched), then score
-      auto planned_split = std::make_shared<const std::map<std::string, Plan>>(planner->plan_split(source, o->split));
-      agent = planned_function(planned_split, planner->name());
-      plan = [planned_split, name = planner->name()](const scene::Scene& s) {
-        auto it = planned_split->find(s.token);
-        if (it == planned_split->end()) throw Error(name + ": no trajectory for scene " + s.token);
-        return it->second;
-      };
-    } else {
-      agent = scoring_function(planner);
-      if (o->agent != "pdm-closed") plan = [planner](const scene::Scene& s) { return planner->plan({&s, nullptr}); };
-    }
-    auto planned = std::make_shared<Planned>();
-    if (!o->submission.empty()) agent = recording(agent, planned);
-    const auto ids = source->tokens(o->split);
-    std::vector<report::SceneInfo> info(ids.size());
-    auto res = score_scenes(ids.size(), [&](size_t i) {
-          auto s = source->load(ids[i], false);
-          info[i] = {s.scenario, s.weather};
-          return s;
-        }, agent, opt, [&](size_t i) { return ids[i]; });
-    std::map<std::string, std::string> extra = {{"data", source->name()}, {"split", o->split}, {"agent", o->agent},
-                                                {"traffic", o->traffic}};
-    if (o->denoising_steps_opt->count() > 0) extra["denoising_steps"] = std::to_string(o->denoising_steps);
-    if (o->two_stage) {
-      const TwoStageSummary ts = aggregate_two_stage(res, groups);
-      char buf[64];
-      std::snprintf(buf, sizeof buf, "%.6f", ts.epdms), extra["two_stage_epdms"] = buf;
-      std::snprintf(buf, sizeof buf, "%.6f", ts.stage1), extra["two_stage_stage1_mean"] = buf;
-      std::snprintf(buf, sizeof buf, "%.6f", ts.stage2), extra["two_stage_stage2_weighted_mean"] = buf;
-      extra["two_stage_entries"] = std::to_string(ts.used) + " of " + std::to_string(ts.entries);
-      std::printf("two-stage EPDMS %.4f (%.2f on 0-100) over %d of %d groups (stage 1 mean %.4f, stage 2 weighted mean %.4f)%s\n",
-                  ts.epdms, 100 * ts.epdms, ts.used, ts.entries, ts.stage1, ts.stage2,
-                  ts.left_out_scenes ? (", " + std::to_string(ts.left_out_scenes) + " scene(s) without a valid pair left out").c_str()
-                                     : "");
-    }
-    double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    if (!o->submission.empty()) extra["submission"] = o->submission;
-    write_navsim_report(o->out, res, opt, extra, wall);
-    write_report(*o, res, planner->name(), agent, opt.version,
-                 {{"dataset", source->name()}, {"split", o->split}, {"agent", o->agent},
-                  {"seed", std::to_string(o->report.seed) + " (picture sample)"}},
-                 info, [&](size_t i) { return source->load(ids[i], true); });
-    double s = 0;
-    int n = 0;
-    for (auto& r : res)
-      if (r.valid) s += r.row.score, ++n;
-    std::printf("%d/%zu valid scenes, mean score %.4f (%.2f on 0-100) -> %s\n", n, res.size(), n ? s / n : 0.0,
-                n ? 100 * s / n : 0.0, o->out.c_str());
-    if (!o->submission.empty()) write_submission(*o, sub_format, ids, res, *planned, plan, *source);
-    return report_invalid(res, o->allow_invalid);
+    if (o->agents.size() <= 1) return eval_data(*o, opt, sub_format, t0, nullptr);
+    return eval_data_agents(*o, opt, sub_format, t0);
   });
 });
 }  // namespace

@@ -132,6 +132,20 @@ std::map<std::string, std::vector<geom::Pose2>> parse_trajectories(const std::st
     throw FileError(path, std::string("invalid JSON: ") + e.what());
   }
   if (!dup.empty()) throw FileError(path, "token " + quote_for_message(dup) + " appears twice (which trajectory is meant?)");
+  // The JSON `prix plan --data SPEC --scene TOKEN` writes: one scene's plan, poses as objects.
+  if (j.is_object() && j.contains("poses") && j["poses"].is_array() && !j["poses"].empty() && j["poses"][0].is_object()) {
+    if (!j.contains("scene") || !j["scene"].is_string())
+      throw FileError(path, "a prix plan file made from --images names no scene: plan with --data SPEC --scene TOKEN to score it");
+    json arr = json::array();
+    for (auto& p : j["poses"]) {
+      if (!p.is_object() || !p.contains("x") || !p.contains("y") || !p.contains("heading"))
+        throw FileError(path, "every pose of a prix plan file needs x, y and heading");
+      arr.push_back({p["x"], p["y"], p["heading"]});
+    }
+    json one = json::object();
+    one[j["scene"].get<std::string>()] = arr;
+    j = one;
+  }
   if (j.contains("trajectories")) j = j["trajectories"];
   if (!j.is_object()) throw FileError(path, "expected an object {token: [[x, y, heading], ...]}");
   for (auto& [tok, arr] : j.items()) {
