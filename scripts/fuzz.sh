@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Builds the libFuzzer targets with clang (own build dir) and runs one:
-#   scripts/fuzz.sh pickle|torch_archive|safetensors|scene_json|world_config|jpeg|navsim_case|navsim_log|gpkg_geometry|trajectories|train_config|nuscenes_tables SECONDS [extra libFuzzer flags]
+#   scripts/fuzz.sh pickle|torch_archive|safetensors|scene_json|world_config|jpeg|navsim_case|navsim_log|gpkg_geometry|trajectories|train_config|nuscenes_tables|safe_name SECONDS [extra libFuzzer flags]
 # Needs Debian's clang-14 and libfuzzer-14-dev. New inputs go to build-fuzz/corpus/<target>
 # (the committed seeds in fuzz/corpus/<target> are read, never written); crashes to
 # build-fuzz/crashes/<target>/. Keep each crash as a regression test (tests/io/test_fuzz_regressions.cpp;
@@ -8,7 +8,7 @@
 # tests/eval/test_trajectories_fuzz_regressions.cpp; train_config: tests/train/test_train_config_fuzz_regressions.cpp;
 # nuscenes_tables: tests/scene/test_nuscenes_fuzz_regressions.cpp).
 set -euo pipefail
-target=${1:?target: pickle | torch_archive | safetensors | scene_json | world_config | jpeg | navsim_case | navsim_log | gpkg_geometry | trajectories | train_config | nuscenes_tables}
+target=${1:?target: pickle | torch_archive | safetensors | scene_json | world_config | jpeg | navsim_case | navsim_log | gpkg_geometry | trajectories | train_config | nuscenes_tables | safe_name}
 seconds=${2:-60}
 shift 2 || true
 root=$(cd "$(dirname "$0")/.." && pwd)

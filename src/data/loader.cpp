@@ -6,6 +6,7 @@
 #include <thread>
 
 #include "prix/core/atomic_file.h"
+#include "prix/core/safe_name.h"
 #include "prix/core/error.h"
 #include "prix/core/hash.h"
 #include "prix/data/builders.h"
@@ -100,7 +101,9 @@ Sample SceneDataset::get_uncached(size_t i) const {
     ++builds_;
     return build(i);
   }
-  const std::string path = cache_dir_ + "/" + fingerprint() + "/" + tokens_.at(i) + ".safetensors";
+  // The token names a cache file: a split line of ../../x would write outside the cache folder.
+  const std::string path = join_under(cache_dir_ + "/" + fingerprint(), tokens_.at(i) + ".safetensors",
+                                      source_->name() + " split " + split_, "scene token");
   if (file_exists(path)) {
     try {
       auto t = load_tensors(path);
