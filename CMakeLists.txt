@@ -179,6 +179,10 @@ target_compile_definitions(prix PRIVATE PRIX_SOURCE_CONFIGS="${PROJECT_SOURCE_DI
 if(CLI11_FOUND)
   target_link_libraries(prix PRIVATE CLI11::CLI11)
 endif()
+# The include rule (docs/design.md): a lower area never includes a higher one; checked at every build.
+add_custom_target(include_rule ALL COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/check_includes.sh
+  WORKING_DIRECTORY ${PROJECT_SOURCE_DIR} COMMENT "Checking the include rule (scripts/check_includes.sh)" VERBATIM)
+add_dependencies(prix include_rule)
 # Building prix builds both halves (the tests and scripts run build/prix).
 add_dependencies(prix prix_tensor)
 
@@ -240,4 +244,55 @@ endif()
 
 if(PRIX_FUZZ)
   add_subdirectory(fuzz)
+endif()
+
+# ---- the `prix` Python module (python/, docs/python.md) ----
+# Built into build/python/prix/ only when Python 3 (interpreter + headers) and pybind11 are found
+# (Debian: python3-dev, pybind11-dev), so the C++ build never needs Python:
+#   PYTHONPATH=build/python python3 -c 'import prix'
+# prix._prix is torch-free (fast import); prix._planner links prix_infer and is imported only by
+# prix.Planner and checkpoint agents.
+# Debian's python3 (with python3-numpy, python3-pytest) over any other python3 earlier on PATH,
+# unless one is named (-DPython3_EXECUTABLE=...).
+if(NOT Python3_EXECUTABLE AND EXISTS /usr/bin/python3)
+  set(Python3_EXECUTABLE /usr/bin/python3)
+endif()
+find_package(Python3 COMPONENTS Interpreter Development QUIET)
+if(Python3_FOUND)
+  find_package(pybind11 CONFIG QUIET)
+endif()
+if(Python3_FOUND AND pybind11_FOUND)
+  set(PRIX_PY_OUT ${CMAKE_BINARY_DIR}/python/prix)
+  file(GLOB _py_core_src CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/python/src/*.cpp)
+  list(REMOVE_ITEM _py_core_src ${PROJECT_SOURCE_DIR}/python/src/planner.cpp)
+  pybind11_add_module(prix_python_core MODULE ${_py_core_src})
+  target_link_libraries(prix_python_core PRIVATE prix_report prix_eval prix_world prix_data_core prix_scene)
+  pybind11_add_module(prix_python_planner MODULE ${PROJECT_SOURCE_DIR}/python/src/planner.cpp)
+  target_link_libraries(prix_python_planner PRIVATE prix_infer prix_eval prix_world prix_data prix_model)
+  foreach(t prix_python_core prix_python_planner)
+    target_compile_options(${t} PRIVATE ${PRIX_WARNINGS})
+    # The static libraries each carries stay private (the two halves share no symbols).
+    target_link_options(${t} PRIVATE -Wl,--exclude-libs,ALL)
+    set_target_properties(${t} PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${PRIX_PY_OUT})
+  endforeach()
+  set_target_properties(prix_python_core PROPERTIES OUTPUT_NAME _prix)
+  set_target_properties(prix_python_planner PROPERTIES OUTPUT_NAME _planner)
+  file(GLOB _py_pkg CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/python/prix/*.py)
+  set(_py_pkg_out "")
+  foreach(f ${_py_pkg})
+    get_filename_component(_n ${f} NAME)
+    add_custom_command(OUTPUT ${PRIX_PY_OUT}/${_n} COMMAND ${CMAKE_COMMAND} -E copy_if_different ${f} ${PRIX_PY_OUT}/${_n}
+                       DEPENDS ${f} COMMENT "python/prix/${_n}")
+    list(APPEND _py_pkg_out ${PRIX_PY_OUT}/${_n})
+  endforeach()
+  add_custom_target(prix_python ALL DEPENDS ${_py_pkg_out})
+  add_dependencies(prix_python prix_python_core prix_python_planner)
+  if(PRIX_BUILD_TESTS)
+    add_test(NAME python_tests COMMAND ${Python3_EXECUTABLE} -m pytest -q -p no:cacheprovider ${PROJECT_SOURCE_DIR}/tests/python
+             WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+    set_tests_properties(python_tests PROPERTIES TIMEOUT 1200
+      ENVIRONMENT "PYTHONPATH=${CMAKE_BINARY_DIR}/python;PRIX_BINARY=$<TARGET_FILE:prix>;PRIX_BUILD_DIR=${CMAKE_BINARY_DIR};PRIX_SOURCE_DIR=${PROJECT_SOURCE_DIR};PRIX_FIXTURE_PYTHON=${PRIX_FIXTURE_PYTHON}")
+  endif()
+else()
+  message(STATUS "prix Python module: not built (needs python3-dev and pybind11-dev)")
 endif()
