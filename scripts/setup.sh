@@ -8,6 +8,8 @@ PKGS=(build-essential cmake ninja-build ccache pkg-config
       libgtest-dev libzip-dev pkg-config libjpeg-dev libpng-dev libgif-dev libssl-dev libproj-dev)
 # The NAVSIM test fixture (tests/fixtures/navsim/*.py) is written by Debian's python3.
 PKGS+=(python3 python3-numpy python3-pil python3-pyproj)
+# The Python module `prix` (python/, docs/python.md) and its tests: headers, pybind11, pytest.
+PKGS+=(python3-dev pybind11-dev python3-pytest)
 # The report's browser test (tests/browser/report_test.js): Debian's chromium, headless.
 PKGS+=(chromium)
 missing=()
