@@ -3,12 +3,15 @@
 #include <cmath>
 #include <opencv2/imgproc.hpp>
 
+#include "prix/scene/front_rig.h"
+
 namespace prix::viz {
 
 std::optional<cv::Point2f> project_to_stitched(const std::vector<scene::Camera>& rig, geom::Vec2 p, int out_w, int out_h) {
   if (rig.size() != 3) return std::nullopt;
   const int W = rig[0].width, H = rig[0].height;
-  const int crop_r = (int)std::lround(28.0 * H / 1080.0), crop_c = (int)std::lround(416.0 * W / 1920.0);
+  namespace fr = scene::front_rig;  // the stitch crop, as data::stitched_camera cuts it
+  const int crop_r = (int)std::lround(fr::kCropRowsPx * H / fr::kHeightPx), crop_c = (int)std::lround(fr::kSideCropColsPx * W / fr::kWidthPx);
   const int side_w = W - 2 * crop_c, sh = H - 2 * crop_r, sw = 2 * side_w + W;
   const int offset[3] = {0, side_w, side_w + W}, col0[3] = {crop_c, 0, crop_c}, width[3] = {side_w, W, side_w};
   for (int i = 0; i < 3; ++i) {
