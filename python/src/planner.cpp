@@ -117,14 +117,15 @@ PYBIND11_MODULE(_planner, m) {
         torch::Tensor st = float_tensor(status, "status", true);
         const int H = p.spec.image_height, W = p.spec.image_width;
         const bool batched = st.dim() == 2;
-        if (st.dim() == 1) st = st.unsqueeze(0);
-        if (st.dim() != 2 || st.size(1) != 8 || st.size(0) < 1)
+        if ((st.dim() != 1 && st.dim() != 2) || st.size(-1) != 8 || st.numel() == 0)
           throw Error("status: must have shape [8] or [B, 8] (command one-hot left/straight/right/unknown, vx, vy, ax, ay), got " +
                       std::string(c10::str(st.sizes())));
+        if (st.dim() == 1) st = st.unsqueeze(0);
+        const auto cam_sizes = c10::str(cam.sizes());
         if (cam.dim() == 3) cam = cam.unsqueeze(0);
         if (cam.dim() != 4 || cam.size(1) != 3 || cam.size(2) != H || cam.size(3) != W)
           throw Error("camera: must have shape [3, " + std::to_string(H) + ", " + std::to_string(W) + "] or [B, 3, " + std::to_string(H) +
-                      ", " + std::to_string(W) + "] for this model, got " + std::string(c10::str(cam.sizes())));
+                      ", " + std::to_string(W) + "] for this model, got " + cam_sizes);
         const int64_t B = st.size(0);
         if (cam.size(0) != B && cam.size(0) != 1)
           throw Error("camera: batch " + std::to_string(cam.size(0)) + " for " + std::to_string(B) + " status rows (give 1 or " + std::to_string(B) + ")");

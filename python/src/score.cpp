@@ -7,11 +7,16 @@
 #include <chrono>
 #include <cmath>
 #include <thread>
+#include <unistd.h>
 
 #include "common.h"
 #include "prix/core/error.h"
 #include "prix/data/source_spec.h"
 #include "prix/eval/navsim_submission.h"
+#include "prix/eval/nuscenes_scene.h"
+#include "prix/core/atomic_file.h"
+#include <filesystem>
+#include <nlohmann/json.hpp>
 #include "prix/eval/runner.h"
 
 namespace prix::py {
@@ -142,6 +147,42 @@ pyb::dict summary_dict(const std::vector<eval::SceneResult>& res, eval::ScorerVe
   d["metrics"] = metrics;
   return d;
 }
+
+// `prix eval --metric nuscenes --data ...` (apps/prix/eval.cpp eval_nuscenes_data): the open-loop
+// L2 / collision metrics of a nuScenes source in every convention, written to `out` by the same
+// writer; the binding reads summary.json and scenes.csv back.
+void nuscenes_report(const scene::SceneSourcePtr& source, const std::string& split, const eval::AgentPtr& planner,
+                     const std::shared_ptr<const std::map<std::string, Poses>>& given, const std::string& agent_label,
+                     const std::string& out) {
+  const auto ids = source->tokens(split);
+  if (ids.empty()) throw Error(source->name() + ": split '" + split + "' holds no keyframes of the scenes present");
+  std::shared_ptr<const std::map<std::string, eval::Plan>> planned = given;
+  if (!planned && planner && planner->prefers_split())
+    planned = std::make_shared<const std::map<std::string, eval::Plan>>(planner->plan_split(source, split));
+  std::vector<eval::NuscCase> cases;
+  for (auto& id : ids) {
+    const scene::Scene s = source->load(id, false);
+    std::vector<geom::Vec2> pred;
+    if (!planner && !planned) {
+      pred = s.lidar_future;  // the expert: the logged LIDAR_TOP future itself
+    } else if (planned) {
+      auto it = planned->find(id);
+      if (it == planned->end()) throw Error(agent_label + ": no trajectory for scene " + id);
+      pred = eval::plan_in_lidar_frame(s, it->second);
+    } else {
+      pred = eval::plan_in_lidar_frame(s, planner->plan({&s, nullptr}));
+    }
+    cases.push_back(eval::nusc_case_from_scene(s, pred));
+  }
+  eval::write_nuscenes_report(out, cases);
+  const std::string path = out + "/summary.json";
+  auto j = nlohmann::json::parse(read_file(path));
+  j["data"] = source->name();
+  j["split"] = split;
+  j["agent"] = agent_label;
+  j["keyframes"] = cases.size();
+  write_file_atomic(path, j.dump(1) + "\n");
+}
 }  // namespace
 
 void bind_score(pyb::module_& m) {
@@ -234,6 +275,56 @@ void bind_score(pyb::module_& m) {
                        std::optional<std::string> traffic, int threads, bool two_stage, std::optional<std::string> out, int worst,
                        std::optional<std::string> inputs, int denoising_steps) {
     const auto t0 = std::chrono::steady_clock::now();
+    if (metric == "nuscenes") {
+      if (data.is_none() || two_stage) throw Error("metric nuscenes scores a nuScenes source: give data (and no two_stage)");
+      std::string spec = pyb::isinstance<pyb::str>(data) ? data.cast<std::string>() : data.attr("name").cast<std::string>();
+      if (!agent_obj.is_none() && trajectories) throw Error("give agent or trajectories, not both");
+      if (agent_obj.is_none() && !trajectories) throw Error("metric nuscenes needs agent (expert, constant-velocity, checkpoint:W, a callable) or trajectories");
+      eval::AgentOptions ao;
+      ao.threads = 1, ao.progress = false, ao.denoising_steps = denoising_steps;
+      eval::AgentPtr planner;
+      std::string label = "trajectories";
+      if (!agent_obj.is_none()) {
+        label = pyb::isinstance<pyb::str>(agent_obj) ? agent_obj.cast<std::string>() : "";
+        if (label == "pdm-closed") throw Error("metric nuscenes needs agent expert, constant-velocity, checkpoint:WEIGHTS, a trajectories file or a callable");
+        if (label != "expert") planner = agent_from(agent_obj, inputs, ao);
+        if (label.empty()) label = planner->name();
+      }
+      std::shared_ptr<const std::map<std::string, Poses>> given;
+      if (trajectories) given = std::make_shared<const std::map<std::string, Poses>>(trajectories_from(*trajectories));
+      auto* py_agent = dynamic_cast<PythonAgent*>(planner.get());
+      std::string dir = out.value_or("");
+      bool temp = dir.empty();
+      if (temp) {
+        dir = (std::filesystem::temp_directory_path() / ("prix-nuscenes-" + std::to_string(::getpid()) + "-" +
+                                                         std::to_string(std::chrono::steady_clock::now().time_since_epoch().count()))).string();
+      }
+      try {
+        pyb::gil_scoped_release nogil;
+        nuscenes_report(data::open_scene_source(spec), split_in, planner, given, label, dir);
+      } catch (...) {
+        if (temp) std::filesystem::remove_all(dir);
+        if (py_agent) py_agent->rethrow_python_error();
+        throw;
+      }
+      pyb::dict outd;
+      outd["summary"] = pyb::module_::import("json").attr("loads")(read_file(dir + "/summary.json"));
+      pyb::list rows;
+      auto reader = pyb::module_::import("csv").attr("DictReader")(pyb::module_::import("io").attr("StringIO")(read_file(dir + "/scenes.csv")));
+      for (auto r : reader) {
+        pyb::dict row;
+        for (auto [k, v] : pyb::reinterpret_borrow<pyb::dict>(r)) {
+          const std::string key = k.cast<std::string>(), val = v.cast<std::string>();
+          if (key == "case") row["token"] = val;
+          else if (key == "evaluated") row[pyb::str(key)] = val == "1";
+          else row[pyb::str(key)] = val.empty() ? std::nan("") : std::stod(val);
+        }
+        rows.append(row);
+      }
+      outd["rows"] = rows;
+      if (temp) std::filesystem::remove_all(dir);
+      return outd;
+    }
     eval::RunOptions opt;
     opt.version = parse_metric(metric);
     opt.threads = resolve_threads(threads == 0 ? 1 : threads);
