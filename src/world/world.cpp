@@ -101,6 +101,21 @@ WorldConfig world_config_from(ConfigReader& r) {
     }
     ts.finish();
   }
+  if (r.has("later_frames")) {
+    ConfigReader lf = r.child("later_frames");
+    lf.get("enabled", c.later_frames.enabled);
+    if (lf.has("offsets_s")) {
+      c.later_frames.offsets_s.clear();
+      lf.get("offsets_s", c.later_frames.offsets_s);
+      for (double d : c.later_frames.offsets_s)
+        if (!(d > 0 && d <= 10.0 && std::fabs(d * 10 - std::round(d * 10)) < 1e-9))
+          throw ConfigError(r.source(), lf.field("offsets_s"), "offsets must be multiples of 0.1 s in (0, 10]");
+      if (c.later_frames.offsets_s.empty() || c.later_frames.offsets_s.size() > 9)
+        throw ConfigError(r.source(), lf.field("offsets_s"), "needs 1 to 9 offsets");
+    }
+    lf.get("probability", c.later_frames.probability, 0.0, 1.0);
+    lf.finish();
+  }
   r.get("max_attempts", c.max_attempts, 1, 1000);
   r.get("agents_hz", c.agents_hz, 2, 10);
   if (c.agents_hz != 2 && c.agents_hz != 10) throw ConfigError(r.source(), r.field("agents_hz"), "must be 2 or 10");
@@ -132,6 +147,13 @@ std::string world_config_yaml(const WorldConfig& c) {
     o << "  constant_velocity_below: " << buf << "\n";
     std::snprintf(buf, sizeof buf, "%g", c.curation.expert_at_least);
     o << "  expert_at_least: " << buf << "\n  max_candidates_per_scene: " << c.curation.max_candidates_per_scene << "\n";
+  }
+  if (c.later_frames.enabled) {  // only when on, so that worlds without it keep their manifests
+    o << "later_frames:\n  enabled: true\n  offsets_s: [";
+    for (size_t i = 0; i < c.later_frames.offsets_s.size(); ++i)
+      std::snprintf(buf, sizeof buf, "%s%g", i ? ", " : "", c.later_frames.offsets_s[i]), o << buf;
+    std::snprintf(buf, sizeof buf, "%g", c.later_frames.probability);
+    o << "]\n  probability: " << buf << "\n";
   }
   if (c.two_stage.enabled) {
     o << "two_stage:\n  enabled: true\n  followup_offsets_m: [";
@@ -1043,6 +1065,61 @@ Episode generate_episode(const WorldConfig& cfg, uint64_t seed, const GenerateOp
     ep.followups.emplace_back(std::move(now), std::move(prev));
   }
   return ep;
+}
+
+namespace {
+// The kept later frames of an episode: (offset index, current step) whose expert run passes.
+std::vector<std::pair<int, int>> kept_later_frames(const WorldConfig& cfg, uint64_t seed, const AcceptedSetup& acc,
+                                                   std::vector<StepRecord>& rec) {
+  std::vector<std::pair<int, int>> out;
+  if (!cfg.later_frames.enabled) return out;
+  int last = kCurrentStep;
+  std::vector<std::pair<int, int>> cand;
+  for (size_t i = 0; i < cfg.later_frames.offsets_s.size(); ++i) {
+    Rng pick(mix_seed(seed ^ 0x1A7E5F5A3E5ull, i));
+    if (pick.u() >= cfg.later_frames.probability) continue;
+    const int cur = kCurrentStep + (int)std::lround(cfg.later_frames.offsets_s[i] * 10);
+    cand.push_back({(int)i, cur});
+    last = std::max(last, cur + 50);
+  }
+  if (cand.empty()) return out;
+  std::vector<Actor> actors = acc.initial_actors;
+  rec = simulate(actors, acc.setup.net, acc.setup.lights, 0, last);
+  const geom::Prepared drivable = drivable_area(acc.setup);
+  for (auto& [i, cur] : cand) {
+    const std::vector<StepRecord> part(rec.begin(), rec.begin() + cur + 51);
+    if (check_run(acc.setup, part, drivable).ok) out.push_back({i, cur});
+  }
+  return out;
+}
+std::string later_token(uint64_t seed, int i) { return hex_token(seed, ("l" + std::to_string(i)).c_str()); }
+}  // namespace
+
+std::vector<scene::Scene> later_frames(const WorldConfig& cfg, uint64_t seed, const GenerateOptions& opt) {
+  if (!cfg.later_frames.enabled) return {};
+  WorldConfig one = cfg;
+  one.two_stage.enabled = false;
+  const AcceptedSetup acc = accepted_setup(one, seed, opt);
+  std::vector<StepRecord> rec;
+  std::vector<scene::Scene> out;
+  for (auto& [i, cur] : kept_later_frames(one, seed, acc, rec)) {
+    const Run run{&acc.setup, &rec, 0};
+    scene::Scene s = assemble_scene(one, run, cur, seed, later_token(seed, i), acc.kind, acc.weather);
+    finish_scene(s, one, acc.setup, opt, seed, mix_seed(acc.render_seed, 300 + (uint64_t)i));
+    out.push_back(std::move(s));
+  }
+  return out;
+}
+
+std::vector<std::string> later_frame_tokens(const WorldConfig& cfg, uint64_t seed) {
+  if (!cfg.later_frames.enabled) return {};
+  WorldConfig one = cfg;
+  one.two_stage.enabled = false;
+  const AcceptedSetup acc = accepted_setup(one, seed, {});
+  std::vector<StepRecord> rec;
+  std::vector<std::string> out;
+  for (auto& [i, cur] : kept_later_frames(one, seed, acc, rec)) out.push_back(later_token(seed, i));
+  return out;
 }
 
 scene::Scene generate_scene(const WorldConfig& cfg, uint64_t seed, const GenerateOptions& opt) {

@@ -104,3 +104,42 @@ TEST(ClosedLoopWorld, SameDriveSameWorld) {
 }
 
 }  // namespace
+
+namespace {
+// Later training moments: the same episode's frame `offset` later, so its current ego state is
+// the t = 0 scene's logged future frame at that offset (same run, same snapping).
+TEST(LaterFrames, AreTheEpisodesOwnLaterMoments) {
+  using namespace prix;
+  world::WorldConfig cfg;
+  cfg.render = false;
+  cfg.later_frames.enabled = true;
+  cfg.later_frames.offsets_s = {2.5, 5.0};
+  const uint64_t seed = 77;
+  const scene::Scene s0 = world::generate_scene(cfg, seed);
+  const auto later = world::later_frames(cfg, seed);
+  const auto tokens = world::later_frame_tokens(cfg, seed);
+  ASSERT_EQ(later.size(), tokens.size());
+  ASSERT_FALSE(later.empty());
+  for (size_t i = 0; i < later.size(); ++i) {
+    EXPECT_EQ(later[i].token, tokens[i]);
+    EXPECT_EQ(later[i].token.substr(0, 16), s0.token);
+    const int k = later[i].token.back() - '0';  // offset index
+    const int frame = s0.current_index + (k == 0 ? 5 : 10);
+    const auto& want = s0.ego.at(frame), &got = later[i].current();
+    EXPECT_EQ(got.rear_axle.x, want.rear_axle.x);
+    EXPECT_EQ(got.rear_axle.y, want.rear_axle.y);
+    EXPECT_EQ(got.vx, want.vx);
+    EXPECT_EQ(got.time_us, want.time_us);
+    EXPECT_EQ(later[i].map.lanes.size(), s0.map.lanes.size());
+  }
+  // Off (the default): nothing, and the scene itself does not change with the option.
+  world::WorldConfig off = cfg;
+  off.later_frames.enabled = false;
+  EXPECT_TRUE(world::later_frames(off, seed).empty());
+  EXPECT_EQ(scene::scene_to_json(world::generate_scene(off, seed)), scene::scene_to_json(s0));
+  EXPECT_EQ(world::world_config_yaml(off).find("later_frames"), std::string::npos);  // manifests unchanged
+  // probability 0 keeps none.
+  cfg.later_frames.probability = 0;
+  EXPECT_TRUE(world::later_frame_tokens(cfg, seed).empty());
+}
+}  // namespace

@@ -41,6 +41,18 @@ struct WorldConfig {
     bool enabled = false;
     std::vector<double> followup_offsets_m{-2.0, 0.0, 2.0};
   } two_stage;
+  // Extra training moments for closed-loop driving (docs/closed-loop.md, "Training for the closed
+  // loop"): each train-split scene also gets the same episode's frames `offsets_s` later (the
+  // expert driving on, the traffic as it went), each kept with `probability` (a hash of seed and
+  // offset decides). These are the states an ego reaches after a scene's t = 0 — slower, closer to
+  // the hazard, stopped behind it or at the light — that t = 0 scenes never show, so an open-loop
+  // trained planner has no plan for them. Off by default (the world stays as it was); a frame
+  // whose expert run fails the world's check is left out. Tokens: the scene's + "l<i>".
+  struct LaterFrames {
+    bool enabled = false;
+    std::vector<double> offsets_s{2.5, 5.0};
+    double probability = 1.0;
+  } later_frames;
   WorldConfig();
 };
 
@@ -75,6 +87,12 @@ struct Episode {
   std::vector<std::pair<scene::Scene, scene::Scene>> followups;
 };
 Episode generate_episode(const WorldConfig& cfg, uint64_t seed, const GenerateOptions& opt = {});
+
+// The later training moments of the scene of `seed` (cfg.later_frames; empty when off): scenes
+// whose current frame is each kept offset later, in the global frame of the scene, with cameras
+// when opt.render. later_frame_tokens gives their tokens without rendering (the split files).
+std::vector<scene::Scene> later_frames(const WorldConfig& cfg, uint64_t seed, const GenerateOptions& opt = {});
+std::vector<std::string> later_frame_tokens(const WorldConfig& cfg, uint64_t seed);
 
 // NAVSIM driving command from a route centreline and the current rear-axle pose (spec §3.2):
 // lateral offset of the centreline point 20 m further along, in the frame of the projected
