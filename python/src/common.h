@@ -49,6 +49,11 @@ struct SceneHandle {
 };
 using SceneHandlePtr = std::shared_ptr<SceneHandle>;
 
+// prix.Source: one SceneSource (const, shared by every call and thread).
+struct SourceHandle {
+  scene::SceneSourcePtr source;
+};
+
 // Marks an array read-only (views into a const Scene).
 void make_readonly(pyb::array& a);
 

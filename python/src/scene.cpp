@@ -25,10 +25,6 @@ static_assert(offsetof(scene::EgoState, rear_axle) == 0 && offsetof(scene::EgoSt
               "EgoState is viewed as x, y, heading, vx, vy, ax, ay (doubles) then time_us");
 static_assert(sizeof(geom::Pose2) == 3 * sizeof(double) && sizeof(geom::Vec2) == 2 * sizeof(double), "Pose2 / Vec2 are packed doubles");
 
-struct SourceHandle {
-  scene::SceneSourcePtr source;
-};
-
 // A camera of a scene (index into scene->cameras); the scene handle keeps it alive.
 struct CameraView {
   SceneHandlePtr h;

@@ -148,6 +148,15 @@ pyb::dict summary_dict(const std::vector<eval::SceneResult>& res, eval::ScorerVe
   return d;
 }
 
+// data: a --data spec (opened here) or a prix.Source (its SceneSource shared).
+scene::SceneSourcePtr source_of(const pyb::object& data) {
+  if (pyb::isinstance<SourceHandle>(data)) return data.cast<const SourceHandle&>().source;
+  if (!pyb::isinstance<pyb::str>(data)) throw Error("data: a --data spec (str) or a prix.Source");
+  const std::string spec = data.cast<std::string>();
+  pyb::gil_scoped_release nogil;
+  return data::open_scene_source(spec);
+}
+
 // `prix eval --metric nuscenes --data ...` (apps/prix/eval.cpp eval_nuscenes_data): the open-loop
 // L2 / collision metrics of a nuScenes source in every convention, written to `out` by the same
 // writer; the binding reads summary.json and scenes.csv back.
@@ -277,7 +286,6 @@ void bind_score(pyb::module_& m) {
     const auto t0 = std::chrono::steady_clock::now();
     if (metric == "nuscenes") {
       if (data.is_none() || two_stage) throw Error("metric nuscenes scores a nuScenes source: give data (and no two_stage)");
-      std::string spec = pyb::isinstance<pyb::str>(data) ? data.cast<std::string>() : data.attr("name").cast<std::string>();
       if (!agent_obj.is_none() && trajectories) throw Error("give agent or trajectories, not both");
       if (agent_obj.is_none() && !trajectories) throw Error("metric nuscenes needs agent (expert, constant-velocity, checkpoint:W, a callable) or trajectories");
       eval::AgentOptions ao;
@@ -293,6 +301,7 @@ void bind_score(pyb::module_& m) {
       std::shared_ptr<const std::map<std::string, Poses>> given;
       if (trajectories) given = std::make_shared<const std::map<std::string, Poses>>(trajectories_from(*trajectories));
       auto* py_agent = dynamic_cast<PythonAgent*>(planner.get());
+      const scene::SceneSourcePtr nsrc = source_of(data);
       std::string dir = out.value_or("");
       bool temp = dir.empty();
       if (temp) {
@@ -301,7 +310,7 @@ void bind_score(pyb::module_& m) {
       }
       try {
         pyb::gil_scoped_release nogil;
-        nuscenes_report(data::open_scene_source(spec), split_in, planner, given, label, dir);
+        nuscenes_report(nsrc, split_in, planner, given, label, dir);
       } catch (...) {
         if (temp) std::filesystem::remove_all(dir);
         if (py_agent) py_agent->rethrow_python_error();
@@ -341,12 +350,7 @@ void bind_score(pyb::module_& m) {
     scene::SceneSourcePtr source;
     std::vector<SceneHandlePtr> hs;
     if (!data.is_none()) {
-      std::string spec;
-      if (pyb::isinstance<pyb::str>(data)) spec = data.cast<std::string>();
-      else if (pyb::hasattr(data, "name") && pyb::hasattr(data, "tokens")) spec = data.attr("name").cast<std::string>();  // a prix.Source
-      else throw Error("data: a --data spec (str) or a prix.Source");
-      pyb::gil_scoped_release nogil;
-      source = data::open_scene_source(spec);
+      source = source_of(data);
     } else {
       for (size_t i = 0; i < scenes->size(); ++i) hs.push_back(scene_of((*scenes)[i], "scenes[" + std::to_string(i) + "]"));
     }

@@ -166,3 +166,12 @@ def test_reactive_traffic_matches_cli(world, work):
     for t in src.tokens("test"):
         s = src.scene(t, images=False)
         assert_row_equal(scorer.score(s, s.future_trajectory()), want[t], scorer.columns, t)
+
+
+def test_evaluate_takes_a_source_object(navsim_spec):
+    src = prix.Source(navsim_spec)
+    a = prix.evaluate(src, split="all_interval1", agent="expert", metric="epdms")
+    b = prix.evaluate(navsim_spec, split="all_interval1", agent="expert", metric="epdms")
+    assert [cell(r["EPDMS"]) for r in a["rows"]] == [cell(r["EPDMS"]) for r in b["rows"]]
+    n = prix.evaluate(prix.Source(NUSCENES), split="mini_train", agent="expert", metric="nuscenes")
+    assert n["summary"]["keyframes"] > 0
