@@ -185,6 +185,17 @@ prix::app::Verb v("demo", prix::app::tensor_verb_help("demo"), [](CLI::App& sub)
     if (o->scenes < 0) throw Error("demo: --scenes " + std::to_string(o->scenes) + " must be positive (0 = the default)");
     const int threads = set_threads(o->threads);
     const int scenes = o->scenes > 0 ? o->scenes : (o->quick ? 120 : kDemoScenes);
+    // The k-means anchors need num_anchors training trajectories: refuse a world too small for
+    // them before generating it (the train split is ~ 1 - val - test of the scenes).
+    const int num_anchors = model::load_model_config(app::resolve_model_config("prix-tiny")).num_anchors;
+    {
+      const int k = num_anchors;
+      const int train_scenes = (int)std::floor(scenes * (1.0 - kDemoValFraction - kDemoTestFraction) * 0.8);
+      if (train_scenes < k)
+        throw Error("demo: --scenes " + std::to_string(scenes) + " gives about " + std::to_string(train_scenes) +
+                    " training scenes, fewer than the " + std::to_string(k) + " anchors k-means needs (prix-tiny num_anchors); "
+                    "use --scenes " + std::to_string((int)std::ceil(k / ((1.0 - kDemoValFraction - kDemoTestFraction) * 0.8))) + " or more");
+    }
     // prix-tiny's thin convolutions do not split across intra-op threads (2 threads trained at 21
     // samples/s, 1 at 19.5): two single-thread processes on the same global batch train at 35.
     if (o->procs < 0 || o->procs > threads)
@@ -256,7 +267,7 @@ prix::app::Verb v("demo", prix::app::tensor_verb_help("demo"), [](CLI::App& sub)
     // 2. anchors
     {
       train::KMeansOptions k;
-      k.k = 20, k.seed = o->seed;
+      k.k = num_anchors, k.seed = o->seed;  // the model's num_anchors (prix-tiny: 20)
       auto a = train::compute_anchors(train::load_trajectories(*source, "train"), k);
       train::save_anchors(anchors, a, {{"data", world}, {"split", "train"}, {"seed", std::to_string(o->seed)}});
     }

@@ -10,6 +10,8 @@
 
 #include "prix/core/atomic_file.h"
 #include "prix/core/error.h"
+#include "prix/core/run_lock.h"
+#include "prix/core/safe_name.h"
 #include "prix/data/source_spec.h"
 #include "prix/eval/cases.h"
 #include "prix/eval/compare.h"
@@ -313,8 +315,10 @@ int eval_data(Opts& o, const RunOptions& opt, SubmissionFormat sub_format, std::
     int n = 0;
     for (auto& r : res)
       if (r.valid) s += r.row.score, ++n;
-    std::printf("%d/%zu valid scenes, mean score %.4f (%.2f on 0-100) -> %s\n", n, res.size(), n ? s / n : 0.0,
-                n ? 100 * s / n : 0.0, o.out.c_str());
+    if (n)
+      std::printf("%d/%zu valid scenes, mean score %.4f (%.2f on 0-100) -> %s\n", n, res.size(), s / n, 100 * s / n, o.out.c_str());
+    else  // as summary.json says (null): no mean exists, and 0 would read as one
+      std::printf("0/%zu valid scenes, mean score n/a (no valid scene) -> %s\n", res.size(), o.out.c_str());
     if (!o.submission.empty()) write_submission(o, sub_format, ids, res, *planned, plan, *source);
     return report_invalid(res, o.allow_invalid);
 }
@@ -333,7 +337,7 @@ int eval_data_agents(Opts& o, const RunOptions& opt, SubmissionFormat sub_format
     Opts one = o;
     one.agent = a;
     one.agents = {a};
-    one.out = o.out + "/" + eval::drive_agent_folder(a);
+    one.out = join_under(o.out, eval::drive_agent_folder(a), "--agent", "agent folder");
     one.no_report = true;
     std::printf("agent %s -> %s\n", a.c_str(), one.out.c_str());
     rc |= eval_data(one, opt, sub_format, t0, &all, &info);
@@ -417,6 +421,9 @@ prix::app::Verb v("eval", "score agents with PDMS / EPDMS / nuScenes", [](CLI::A
   sub.add_option("--bench", o->bench, "also score N perturbed copies of every trajectory and report trajectories/s/core")
       ->check(CLI::Range(0, 10000000));
   return std::function<int()>([o]() -> int {
+    // One run per --out: two evals into one folder would mix their files (the `prix train` rule).
+    make_dirs(o->out);
+    RunLock lock(o->out);
     if (o->agents.size() == 1) o->agent = o->agents[0];
     if (o->agents.size() > 1 && o->data.empty()) throw Error("several --agent need --data (one split, every agent on it)");
     if (o->agents.size() > 1 && o->metric == "nuscenes") throw Error("--metric nuscenes scores one --agent at a time");
@@ -516,8 +523,11 @@ prix::app::Verb v("eval", "score agents with PDMS / EPDMS / nuScenes", [](CLI::A
         int n = 0;
         for (auto& r : res)
           if (r.valid) s += r.row.score, ++n;
-        std::printf("%s: %d/%zu valid cases, mean score %.6f -> %s\n", opt.version == ScorerVersion::V2_2 ? "epdms" : "pdms", n,
-                    res.size(), n ? s / n : 0.0, o->out.c_str());
+        const char* metric = opt.version == ScorerVersion::V2_2 ? "epdms" : "pdms";
+        if (n)
+          std::printf("%s: %d/%zu valid cases, mean score %.6f -> %s\n", metric, n, res.size(), s / n, o->out.c_str());
+        else
+          std::printf("%s: 0/%zu valid cases, mean score n/a (no valid case) -> %s\n", metric, res.size(), o->out.c_str());
         return report_invalid(res, o->allow_invalid);
       }
       return 0;

@@ -17,7 +17,13 @@ namespace prix::infer {
 CheckpointAgent::CheckpointAgent(const std::string& weights, const eval::AgentOptions& opt)
     : weights_(weights), name_("checkpoint " + std::filesystem::path(weights).filename().string()), opt_(opt) {
   set_threads(opt.threads);
-  const auto cfg = config_from_weights(weights);
+  model::ModelConfig cfg;
+  try {
+    cfg = config_from_weights(weights);
+  } catch (const FileError&) {  // the generic advice names --model, which --agent has not
+    throw FileError(weights, "no model_config in its metadata: --agent checkpoint: needs a prix weights file that names its "
+                             "model (prix train writes them; bring official weights in with prix weights import --model ...)");
+  }
   model_ = model::create_model(cfg);
   model::load_weights(weights, *model_);
   model_->eval();
