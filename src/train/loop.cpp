@@ -86,6 +86,8 @@ LoopResult train_loop(torch::nn::Module& model, TrainOptimizer& opt, Distributed
 
   int start_epoch = 0;
   int64_t skip = 0;
+  std::vector<double> resume_window, resume_epoch;
+  int64_t resume_window_n = 0, resume_epoch_n = 0;
   const std::string last = latest_checkpoint(o.run_dir);
   if (!last.empty() && !o.resume)
     throw FileError(o.run_dir, "already holds a training run (checkpoints/latest); pass --resume or another --out");
@@ -102,6 +104,21 @@ LoopResult train_loop(torch::nn::Module& model, TrainOptimizer& opt, Distributed
                                 std::to_string(dist.world_size()) + ", " + std::to_string(o.batch_size) + ")");
     start_epoch = static_cast<int>(info.epoch);
     skip = extra("batch_in_epoch");
+    // The running sums (absent from checkpoints written before they were kept: rows then restart).
+    auto values = [&](const char* k) {
+      std::vector<double> v;
+      auto it = info.extra.find(k);
+      if (it == info.extra.end()) return v;
+      std::istringstream in(it->second);
+      for (double x; in >> x;) v.push_back(x);
+      return v;
+    };
+    if (info.extra.count("log_window_n")) {
+      resume_window_n = extra("log_window_n");
+      resume_window = values("log_window");
+      resume_epoch_n = extra("epoch_loss_n");
+      resume_epoch = values("epoch_loss_sum");
+    }
     res.resumed = true;
     if (main)
       log_info("resuming from " + last + ": epoch " + std::to_string(start_epoch) + ", batch " + std::to_string(skip) +
@@ -120,11 +137,32 @@ LoopResult train_loop(torch::nn::Module& model, TrainOptimizer& opt, Distributed
   std::vector<torch::Tensor> params;
   for (auto& [n, p] : opt.params()) params.push_back(p);
   std::string current_ckpt = last;
+  // metrics.csv's running means: the loss sums of the current log window and epoch. A
+  // checkpoint carries them (averaged over ranks: the rows are rank means, and a mean of sums
+  // adds up the same), so a resumed run's rows equal an uninterrupted run's.
+  std::vector<std::string> names;
+  std::vector<double> window, epoch_sum;
+  int64_t window_n = 0, epoch_n = 0;
+  auto joined = [](const std::vector<double>& v) {
+    std::string out;
+    char b[40];
+    for (double x : v) std::snprintf(b, sizeof b, "%s%.17g", out.empty() ? "" : " ", x), out += b;
+    return out;
+  };
+  auto rank_mean = [&](const std::vector<double>& v) {
+    if (v.empty()) return v;
+    std::vector<torch::Tensor> m = {torch::tensor(v, torch::kDouble)};
+    dist.all_reduce_mean(m);
+    std::vector<double> out(v.size());
+    for (size_t i = 0; i < v.size(); ++i) out[i] = m[0][(int64_t)i].item<double>();
+    return out;
+  };
   auto save = [&](int64_t epoch_field, int64_t batch_in_epoch) {
     // Every rank gets here at the same steps. Without SyncBN each rank's BatchNorm running
     // statistics come from its own batches: save their mean over ranks (with SyncBN they are
     // equal already and the mean changes nothing).
     dist.average_batchnorm_buffers(model);
+    const std::vector<double> w = rank_mean(window), e = rank_mean(epoch_sum);
     if (!main) return;
     char name[64];
     std::snprintf(name, sizeof name, "step_%09lld.safetensors", static_cast<long long>(opt.steps()));
@@ -137,7 +175,11 @@ LoopResult train_loop(torch::nn::Module& model, TrainOptimizer& opt, Distributed
     info.step = opt.steps();
     info.extra = {{"batch_in_epoch", std::to_string(batch_in_epoch)},
                   {"world_size", std::to_string(dist.world_size())},
-                  {"batch_size", std::to_string(o.batch_size)}};
+                  {"batch_size", std::to_string(o.batch_size)},
+                  {"log_window_n", std::to_string(window_n)},
+                  {"log_window", joined(w)},
+                  {"epoch_loss_n", std::to_string(batch_in_epoch == 0 ? 0 : epoch_n)},
+                  {"epoch_loss_sum", batch_in_epoch == 0 ? std::string() : joined(e)}};
     save_checkpoint(path, model, info, &opt);
     write_file_atomic(ckpt_dir(o.run_dir) + "/latest", std::string(name) + "\n");
     if (!current_ckpt.empty() && current_ckpt != path) {
@@ -148,9 +190,6 @@ LoopResult train_loop(torch::nn::Module& model, TrainOptimizer& opt, Distributed
   };
 
   DistributedSampler sampler(o.dataset_size, dist.rank(), dist.world_size(), o.shuffle, o.seed);
-  std::vector<std::string> names;
-  std::vector<double> window, epoch_sum;
-  int64_t window_n = 0, epoch_n = 0;
   int64_t samples = 0;
   const auto t0 = std::chrono::steady_clock::now();
   auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); };
@@ -189,6 +228,8 @@ LoopResult train_loop(torch::nn::Module& model, TrainOptimizer& opt, Distributed
         for (auto& [n, v] : named) names.push_back(n);
         window.assign(names.size(), 0.0);
         epoch_sum.assign(names.size(), 0.0);
+        if (resume_window.size() == names.size()) window = resume_window, window_n = resume_window_n;
+        if (resume_epoch.size() == names.size()) epoch_sum = resume_epoch, epoch_n = resume_epoch_n;
         if (main && !file_exists(metrics)) {
           std::string h = "epoch,step,lr,samples_per_s";
           for (auto& n : names) h += "," + n;

@@ -2,6 +2,8 @@
 // SIGKILLs itself mid-epoch; the parent resumes from the run folder and must end with exactly
 // the weights of an uninterrupted run.
 #include <gtest/gtest.h>
+
+#include <sstream>
 #include <signal.h>
 #include <sys/wait.h>
 #include <torch/torch.h>
@@ -92,7 +94,8 @@ std::filesystem::path fresh_dir(const std::string& tag) {
 TEST(LoopWorker, KilledRun) {
   const char* dir = std::getenv("PRIX_LOOP_TEST_DIR");
   if (!dir) GTEST_SKIP() << "only run as a child of Loop.ResumeAfterKillMatchesUninterruptedRun";
-  run(dir, false, 1, /*kill_at_step=*/8);  // epoch 1, mid-epoch; last checkpoint at step 6
+  // Epoch 0, mid-epoch; the last checkpoint is at step 3, inside a log window (steps 3-4).
+  run(dir, false, 1, /*kill_at_step=*/4);
   FAIL() << "should have been killed";
 }
 
@@ -112,7 +115,7 @@ TEST(Loop, ResumeAfterKillMatchesUninterruptedRun) {
   ASSERT_TRUE(WIFSIGNALED(st) && WTERMSIG(st) == SIGKILL) << "child status " << st;
   const std::string last = latest_checkpoint(b.string());
   ASSERT_FALSE(last.empty());
-  EXPECT_EQ(read_checkpoint_info(last).step, 6);
+  EXPECT_EQ(read_checkpoint_info(last).step, 3);
 
   // Without --resume an existing run is refused; with another batch size exact resume is refused.
   EXPECT_THROW(run(b.string(), false, 2), prix::Error);
@@ -134,10 +137,18 @@ TEST(Loop, ResumeAfterKillMatchesUninterruptedRun) {
   ASSERT_EQ(rb.size(), 8u);
   EXPECT_EQ(ra[0], "epoch,step,lr,samples_per_s,loss,trajectory");
   EXPECT_EQ(ra[0], rb[0]);
-  for (size_t i = 1; i < ra.size(); ++i) {
-    auto step = [](const std::string& l) { return l.substr(0, l.find(',', l.find(',') + 1)); };
-    EXPECT_EQ(step(ra[i]), step(rb[i]));
-  }
+  // Every row but its samples/s equal: the running mean of the window the checkpoint cut
+  // (step 3 of the window 3-4) goes on where it stopped.
+  auto without_rate = [](const std::string& l) {
+    std::vector<std::string> f;
+    std::stringstream in(l);
+    for (std::string x; std::getline(in, x, ',');) f.push_back(x);
+    f.erase(f.begin() + 3);
+    std::string out;
+    for (auto& x : f) out += x + ",";
+    return out;
+  };
+  for (size_t i = 1; i < ra.size(); ++i) EXPECT_EQ(without_rate(ra[i]), without_rate(rb[i])) << "row " << i;
   // Only the latest checkpoint pair is kept, plus per-epoch weights.
   int pairs = 0;
   for (auto& e : std::filesystem::directory_iterator(b / "checkpoints"))
