@@ -63,6 +63,11 @@ struct Opts {
 
 using Trajs = std::map<std::string, std::vector<geom::Pose2>>;
 
+// The open-loop agents (summary.json "agents", report.html, the per-kind table), and the
+// baselines prix-tiny's margins are given over.
+const char* const kOpenLoopAgents[] = {"prix-tiny", "ego-status-mlp", "constant-velocity", "expert"};
+const std::vector<std::string> kMarginBaselines = {"ego-status-mlp", "constant-velocity"};
+
 nlohmann::ordered_json agent_summary(const std::vector<eval::SceneResult>& res) {
   const auto sum = eval::summarize(res, eval::ScorerVersion::V1_1);
   nlohmann::ordered_json j;
@@ -166,6 +171,344 @@ cv::Mat scene_picture(const scene::Scene& s, const std::vector<std::pair<std::st
   return out;
 }
 
+// One demo run: its settings, then the stages in order (world -> anchors -> trainings ->
+// open-loop scoring -> closed loop -> pictures -> report), each calling the library function
+// the matching verb calls (world::generate_dataset as `prix world generate`, train::compute_anchors
+// as `prix anchors`, train::run_training_local as `prix train`, eval::score_scenes as `prix eval`,
+// eval::drive_split as `prix drive`), so the demo cannot drift from the verbs.
+class DemoRun {
+ public:
+  explicit DemoRun(const Opts& o) : o_(o), t0_(Clock::now()), last_(t0_) {}
+
+  int run() {
+    check_and_plan();
+    make_world();
+    make_anchors();
+    train_models();
+    score_open_loop();
+    drive_closed_loop();
+    draw_pictures();
+    write_outputs();
+    return 0;
+  }
+
+ private:
+  struct Training {
+    std::string name, recipe;
+    int procs, threads;
+  };
+
+  void lap(const std::string& what) {
+    const double s = std::chrono::duration<double>(Clock::now() - last_).count();
+    timing_[what] = s;
+    last_ = Clock::now();
+    log_info("demo: " + what + " done in " + std::to_string((int)s) + " s");
+  }
+
+  // The training recipe `rel` as the demo runs it (the global batch shared by `procs`
+  // processes, the demo's anchors, seed and feature cache), written beside the run; the
+  // recipe's own checks (e.g. the warm-up must be shorter than --epochs) run on the result.
+  std::string recipe(const std::string& rel, const std::string& name, int epochs, int procs) {
+    auto tc = train::TrainConfig::from_file(app::resolve_config(rel));
+    if (tc.batch_size % procs != 0)
+      throw Error("demo: --procs " + std::to_string(procs) + " does not divide " + rel + "'s batch_size " +
+                  std::to_string(tc.batch_size));
+    tc.batch_size /= procs;
+    tc.anchors = anchors_;
+    tc.seed = o_.seed;
+    tc.data.feature_cache = out_ + "/cache";
+    if (epochs > 0) tc.epochs = epochs;
+    if (o_.quick) tc.val_every_epochs = 0, tc.schedule.type = "constant";
+    const std::string p = out_ + "/" + name + ".train.yaml";
+    tc = train::TrainConfig::from_string(tc.to_yaml(), rel + (epochs > 0 ? " with --epochs " + std::to_string(epochs) : ""));
+    write_file_atomic(p, tc.to_yaml());
+    return p;
+  }
+
+  // 0. settings, checked before any work (a bad --epochs or a world too small fails at once)
+  void check_and_plan() {
+    if (o_.epochs < 0) throw Error("demo: --epochs " + std::to_string(o_.epochs) + " must be positive (0 = the recipe's)");
+    if (o_.scenes < 0) throw Error("demo: --scenes " + std::to_string(o_.scenes) + " must be positive (0 = the default)");
+    threads_ = set_threads(o_.threads);
+    scenes_ = o_.scenes > 0 ? o_.scenes : (o_.quick ? 120 : kDemoScenes);
+    // The k-means anchors need num_anchors training trajectories: refuse a world too small for
+    // them before generating it (the train split is ~ 1 - val - test of the scenes).
+    num_anchors_ = model::load_model_config(app::resolve_model_config("prix-tiny")).num_anchors;
+    const double train_share = (1.0 - kDemoValFraction - kDemoTestFraction) * 0.8;
+    if ((int)std::floor(scenes_ * train_share) < num_anchors_)
+      throw Error("demo: --scenes " + std::to_string(scenes_) + " gives about " + std::to_string((int)std::floor(scenes_ * train_share)) +
+                  " training scenes, fewer than the " + std::to_string(num_anchors_) +
+                  " anchors k-means needs (prix-tiny num_anchors); use --scenes " +
+                  std::to_string((int)std::ceil(num_anchors_ / train_share)) + " or more");
+    // prix-tiny's thin convolutions do not split across intra-op threads (2 threads trained at 21
+    // samples/s, 1 at 19.5): two single-thread processes on the same global batch train at 35.
+    if (o_.procs < 0 || o_.procs > threads_)
+      throw Error("demo: --procs " + std::to_string(o_.procs) + " must be in [1, " + std::to_string(threads_) + "] (the threads)");
+    procs_ = o_.procs > 0 ? o_.procs : (threads_ >= 2 ? 2 : 1);
+    // --quick writes elsewhere by default: its world (another size) must not meet a full run's.
+    out_ = fs::absolute(!o_.out.empty() ? o_.out : (o_.quick ? "runs/demo-quick" : "runs/demo")).string();
+    make_dirs(out_);
+    log_info("demo: " + std::to_string(scenes_) + " scenes, seed " + std::to_string(o_.seed) + ", " + std::to_string(threads_) +
+             " threads (prix-tiny on " + std::to_string(procs_) + " process(es)), report in " + out_);
+    anchors_ = out_ + "/anchors.safetensors";
+    world_ = out_ + "/world";
+    curated_ = !o_.no_curate;
+    // How each model trains: prix-tiny on `procs` processes sharing the threads; the blind MLP on
+    // one process and one thread (its matrices are too small to share: with two intra-op threads
+    // its 40 epochs took 56 s, the pool's workers spin-waiting between ops, with one 10 s).
+    trainings_ = {{"prix-tiny", recipe("configs/train/tiny.yaml", "prix-tiny", o_.quick ? 1 : o_.epochs, procs_), procs_,
+                   std::max(1, threads_ / procs_)},
+                  {"ego-status-mlp", recipe("configs/train/ego-mlp.yaml", "ego-status-mlp", o_.quick ? 2 : 0, 1), 1, 1}};
+  }
+
+  // 1. world (prix world generate --curate)
+  void make_world() {
+    auto wc = world::load_world_config(app::resolve_config("configs/world/default.yaml"));
+    wc.curation.enabled = curated_;
+    wc.val_fraction = kDemoValFraction, wc.test_fraction = kDemoTestFraction;
+    world::DatasetOptions d;
+    d.out = world_, d.scenes = scenes_, d.seed = o_.seed, d.threads = threads_;
+    if (wc.curation.enabled) d.filter = eval::curation_filter(wc.curation);
+    const auto st = world::generate_dataset(wc, d);
+    curation_ = st.curation;
+    if (wc.curation.enabled)
+      log_info("demo: curation kept " + std::to_string(st.curation.kept) + " of " + std::to_string(st.curation.candidates) +
+               " candidate scenes");
+    lap("world");
+    source_ = data::open_scene_source("world:" + world_);
+  }
+
+  // 2. anchors (prix anchors), k from the model's num_anchors
+  void make_anchors() {
+    train::KMeansOptions k;
+    k.k = num_anchors_, k.seed = o_.seed;
+    auto a = train::compute_anchors(train::load_trajectories(*source_, "train"), k);
+    train::save_anchors(anchors_, a, {{"data", world_}, {"split", "train"}, {"seed", std::to_string(o_.seed)}});
+    lap("anchors");
+  }
+
+  // 3. training (prix train)
+  void train_models() {
+    for (auto& t : trainings_) {
+      train::TrainRunOptions r;
+      r.model_config = app::resolve_model_config(t.name);  // the model preset of the same name
+      r.train_config = t.recipe;
+      r.data = source_->name();
+      r.out_dir = out_ + "/runs/" + t.name;
+      r.threads = t.threads;
+      fs::remove_all(r.out_dir);  // a demo run starts clean (use `prix train --resume` to continue)
+      runs_[t.name] = train::run_training_local(r, t.procs);
+      lap("train " + t.name);
+    }
+  }
+
+  // 4. open loop (prix eval): both models plan the test split, every agent is scored
+  void score_open_loop() {
+    set_threads(threads_);
+    tokens_ = source_->tokens("test");
+    // The agents through the one Agent interface, as `prix eval --agent` builds them.
+    eval::AgentOptions agent_opt;
+    agent_opt.threads = threads_;
+    agent_opt.progress = false;
+    agents_ = {{"prix-tiny", eval::parse_agent("checkpoint:" + runs_["prix-tiny"].final_weights, agent_opt)},
+               {"ego-status-mlp", eval::parse_agent("checkpoint:" + runs_["ego-status-mlp"].final_weights, agent_opt)},
+               {"constant-velocity", eval::parse_agent("constant-velocity")},
+               {"expert", eval::parse_agent("expert")}};
+    for (auto& name : {"prix-tiny", "ego-status-mlp"}) planned_[name] = agents_[name]->plan_split(source_, "test");
+    summary_["agents"] = nlohmann::ordered_json::object();
+    scene_info_.assign(tokens_.size(), {});
+    eval::RunOptions ro;
+    ro.threads = threads_;
+    ro.progress = false;
+    for (std::string agent : kOpenLoopAgents) {
+      const eval::AgentFn fn = planned_.count(agent)
+                                   ? eval::planned_function(std::make_shared<const Trajs>(planned_[agent]), agent)
+                                   : eval::scoring_function(agents_[agent]);
+      auto te = Clock::now();
+      auto res = eval::score_scenes(tokens_.size(), [&](size_t i) {
+        auto s = source_->load(tokens_[i], false);
+        scene_info_[i] = {s.scenario, s.weather};
+        return s;
+      }, fn, ro);
+      agent_fns_[agent] = fn;
+      eval::write_navsim_report(out_ + "/eval/" + agent, res, ro, {{"agent", agent}, {"data", world_}, {"split", "test"}},
+                                std::chrono::duration<double>(Clock::now() - te).count());
+      summary_["agents"][agent] = agent_summary(res);
+      scored_[agent] = std::move(res);
+    }
+    // Per scenario kind: where the cameras help (SceneResult::name is the scenario kind).
+    std::map<std::string, std::map<std::string, std::vector<eval::SceneResult>>> by_kind;  // kind -> agent -> results
+    for (auto& [agent, res] : scored_)
+      for (auto& r : res) by_kind[r.name][agent].push_back(r);
+    for (auto& [kind, per_agent] : by_kind)
+      for (auto& [agent, res] : per_agent) summary_["by_kind"][kind][agent] = agent_summary(res);
+    // The margins the benchmark is about, with their paired standard errors (how far a rerun on
+    // another test split of the same size could move them).
+    for (const auto& other : kMarginBaselines) {
+      const auto m = eval::paired_margin(scored_["prix-tiny"], scored_[other]);
+      summary_["margins"]["prix-tiny - " + other] = {{"PDMS", 100.0 * m.mean}, {"se", 100.0 * m.se}, {"scenes", m.scenes}};
+    }
+    lap("score");
+  }
+
+  // 5. closed loop (prix drive): the same agents, plus pdm-closed, drive the first test scenes
+  // for 15 s (docs/closed-loop.md); their plans move the ego, the world answers, the cameras follow.
+  void drive_closed_loop() {
+    const auto wcfg = eval::world_config_of_dataset(world_);
+    const size_t n = std::min(tokens_.size(), (size_t)(o_.quick ? kQuickDriveScenes : kDemoDriveScenes));
+    const std::vector<std::string> drive_tokens(tokens_.begin(), tokens_.begin() + (long)n);
+    agents_["pdm-closed"] = eval::parse_agent("pdm-closed");
+    eval::DriveRunOptions dro;
+    dro.threads = threads_;
+    dro.progress = false;
+    std::vector<std::pair<std::string, std::vector<eval::RouteResult>>> driven;
+    for (std::string a : {"prix-tiny", "ego-status-mlp", "constant-velocity", "pdm-closed"}) {
+      dro.routes_dir = out_ + "/drive/routes/" + a;
+      fs::remove_all(dro.routes_dir);
+      driven.push_back({a, eval::drive_split(wcfg, drive_tokens, *agents_[a], dro)});
+    }
+    eval::write_drive_outputs(out_ + "/drive", driven, {source_->name(), "test", dro.drive});
+    std::vector<report::DrivenAgent> da;
+    for (auto& [a, routes] : driven) da.push_back({a, agents_[a].get(), &routes});
+    report::report_drive_run(out_ + "/drive", wcfg, da, dro.drive, o_.quick ? 1 : 2,
+                             {{"data", source_->name()}, {"split", "test"}, {"scenes", std::to_string(n)}}, "prix demo: closed loop");
+    closed_ = closed_loop_summary(driven);
+    summary_["closed_loop"] = closed_["agents"];  // keyed by the agent names of "agents"
+    summary_["closed_loop_margins"] = closed_["margins"];
+    summary_["closed_loop_by_kind"] = closed_["by_kind"];
+    summary_["closed_loop_scenes"] = n;
+    lap("closed loop");
+  }
+
+  // 6. pictures: planned vs expert on camera + BEV for a few test scenes of different kinds
+  void draw_pictures() {
+    make_dirs(out_ + "/pictures");
+    std::set<std::string> kinds;
+    for (auto& tok : tokens_) {
+      if (pictures_.size() >= 6) break;
+      auto s = source_->load(tok, true);
+      if (kinds.count(s.scenario)) continue;
+      kinds.insert(s.scenario);
+      auto img = scene_picture(s, {{"expert", {eval::expert_trajectory(s), cv::Scalar(60, 200, 60)}},
+                                   {"prix-tiny", {planned_["prix-tiny"].at(tok), cv::Scalar(0, 220, 255)}},
+                                   {"ego-status-mlp", {planned_["ego-status-mlp"].at(tok), cv::Scalar(220, 80, 220)}}});
+      const std::string p = "pictures/" + s.scenario + "_" + tok + ".png";
+      viz::write_png(out_ + "/" + p, img);
+      pictures_.push_back(p);
+    }
+    lap("pictures");
+  }
+
+  // 7. summary.json, report.html, summary.md
+  void write_outputs() {
+    const double wall = std::chrono::duration<double>(Clock::now() - t0_).count();
+    auto& summary = summary_;
+    summary["wall_s"] = wall;
+    summary["seed"] = o_.seed;
+    summary["threads"] = threads_;
+    summary["scenes"] = {{"total", scenes_}, {"train", source_->tokens("train").size()}, {"val", source_->tokens("val").size()},
+                         {"test", tokens_.size()}};
+    summary["quick"] = o_.quick;
+    if (curated_)
+      summary["curation"] = {{"rule", "constant velocity PDMS < 0.8 and expert PDMS >= 0.8 (NAVSIM's curation)"},
+                             {"candidates", curation_.candidates}, {"kept", curation_.kept}};
+    summary["metric"] = "PDMS, navsim-v1.1 rules, 0-100 scale, test split";
+    for (auto& t : trainings_) {
+      const auto& r = runs_[t.name];
+      summary["training"][t.name] = {{"epochs", r.epochs},      {"steps", r.steps},   {"samples_per_s", r.samples_per_s},
+                                     {"processes", t.procs}, {"wall_s", r.wall_s}, {"weights", r.final_weights}};
+    }
+    summary["timing_s"] = timing_;
+    summary["pictures"] = pictures_;
+    summary["report"] = "report.html";
+    write_file_atomic(out_ + "/summary.json", summary.dump(2) + "\n");
+    write_html();
+    const std::string md = summary_markdown(wall);
+    write_file_atomic(out_ + "/summary.md", md);
+    std::printf("\n%s", md.substr(0, md.find("\n## Training")).c_str());
+    std::printf("report: %s/report.html (summary.md, summary.json, pictures/, runs/, eval/; closed loop: drive/report.html)\n", out_.c_str());
+  }
+
+  void write_html() {
+    report::ReportInput in;
+    in.title = "prix demo";
+    in.meta = {{"dataset", source_->name() + (curated_ ? " (curated)" : "")}, {"split", "test"}, {"seed", std::to_string(o_.seed)}};
+    if (o_.quick) in.meta.push_back({"run", "--quick (pipeline check, not the planner)"});
+    for (std::string a : kOpenLoopAgents) in.agents.push_back({a, &scored_[a], agent_fns_[a]});
+    in.scenes = scene_info_;
+    in.load_scene = [&](size_t i) { return source_->load(tokens_[i], true); };
+    for (auto& t : trainings_)
+      for (auto& c : report::training_charts(out_ + "/runs/" + t.name, t.name)) in.charts.push_back(std::move(c));
+    report::ReportOptions rep_opt;
+    rep_opt.seed = o_.seed;
+    auto st = report::write_html_report(out_, in, rep_opt);
+    for (auto& w : st.warnings) log_warn("demo: report: " + w);
+  }
+
+  std::string summary_markdown(double wall) {
+    std::string md = "# prix demo\n\nSynthetic world, " + std::to_string(scenes_) + " scenes (seed " + std::to_string(o_.seed) +
+                     "), PDMS (NAVSIM v1.1 rules) on the " + std::to_string(tokens_.size()) + "-scene test split, 0-100.\n\n" +
+                     (curated_ ? "Curated as NAVSIM curates its splits: of " + std::to_string(curation_.candidates) +
+                                    " generated scenes, the " + std::to_string(curation_.kept) +
+                                    " that constant velocity fails (PDMS < 0.8) and the expert passes (PDMS >= 0.8) are kept.\n\n"
+                              : std::string("Not curated (--no-curate): every generated scene.\n\n")) +
+                     "| agent | PDMS | NC | DAC | DDC | TTC | EP | C |\n|---|---|---|---|---|---|---|---|\n";
+    char buf[256];
+    for (auto& [name, j] : summary_["agents"].items()) {
+      std::snprintf(buf, sizeof buf, "| %s | %.1f | %.1f | %.1f | %.1f | %.1f | %.1f | %.1f |\n", name.c_str(), j["PDMS"].get<double>(),
+                    j["NC"].get<double>(), j["DAC"].get<double>(), j["DDC"].get<double>(), j["TTC"].get<double>(), j["EP"].get<double>(),
+                    j["C"].get<double>());
+      md += buf;
+    }
+    md += "\nprix-tiny's margin (mean of the per-scene differences ± its paired standard error):";
+    for (size_t i = 0; i < kMarginBaselines.size(); ++i) {
+      const auto& j = summary_["margins"]["prix-tiny - " + kMarginBaselines[i]];
+      std::snprintf(buf, sizeof buf, " over %s %+.1f ± %.1f PDMS%s", kMarginBaselines[i].c_str(), j["PDMS"].get<double>(),
+                    j["se"].get<double>(), i + 1 < kMarginBaselines.size() ? ";" : ".\n");
+      md += buf;
+    }
+    const std::vector<std::string> agents(std::begin(kOpenLoopAgents), std::end(kOpenLoopAgents));
+    md += "\n### PDMS per scenario kind\n\n| kind | scenes |";
+    for (auto& a : agents) md += " " + a + " |";
+    md += "\n|---|---|";
+    for (size_t i = 0; i < agents.size(); ++i) md += "---|";
+    md += "\n";
+    for (auto& [kind, j] : summary_["by_kind"].items()) {
+      md += "| " + kind + " | " + std::to_string(j["prix-tiny"]["scenes"].get<int>()) + " |";
+      for (auto& a : agents) {
+        std::snprintf(buf, sizeof buf, " %.1f |", j[a]["PDMS"].get<double>());
+        md += buf;
+      }
+      md += "\n";
+    }
+    md += closed_loop_markdown(closed_);
+    std::snprintf(buf, sizeof buf, "\nWall time %.0f s on %d threads.\n\n", wall, threads_);
+    md += buf;
+    md += "## Training\n\n![prix-tiny losses](runs/prix-tiny/loss_curves.png)\n\n![ego-status MLP losses](runs/ego-status-mlp/loss_curves.png)\n\n";
+    md += "## Planned (yellow: prix-tiny, magenta: ego-status MLP) vs expert (green)\n\n";
+    for (auto& p : pictures_) md += "![](" + p + ")\n\n";
+    md += "Per-agent reports (scenes.csv with the reason of every zero, worst scenes): `eval/<agent>/`.\n";
+    return md;
+  }
+
+  const Opts& o_;
+  Clock::time_point t0_, last_;
+  int threads_ = 0, scenes_ = 0, procs_ = 1, num_anchors_ = 20;
+  bool curated_ = true;
+  std::string out_, anchors_, world_;
+  std::vector<Training> trainings_;
+  world::CurationCounts curation_;
+  scene::SceneSourcePtr source_;
+  std::map<std::string, train::TrainRunResult> runs_;
+  std::vector<std::string> tokens_, pictures_;
+  std::map<std::string, eval::AgentPtr> agents_;
+  std::map<std::string, Trajs> planned_;
+  std::map<std::string, std::vector<eval::SceneResult>> scored_;  // agent -> per-scene results
+  std::map<std::string, eval::AgentFn> agent_fns_;
+  std::vector<report::SceneInfo> scene_info_;
+  nlohmann::ordered_json timing_, summary_, closed_;
+};
+
 prix::app::Verb v("demo", prix::app::tensor_verb_help("demo"), [](CLI::App& sub) {
   auto o = std::make_shared<Opts>();
   sub.add_option("--out", o->out, "report directory (default runs/demo, with --quick runs/demo-quick)");
@@ -179,292 +522,6 @@ prix::app::Verb v("demo", prix::app::tensor_verb_help("demo"), [](CLI::App& sub)
   sub.add_flag("--quick", o->quick, "smoke run of seconds (120-scene world, 1 epoch): checks the pipeline, not the planner");
   sub.add_flag("--no-curate", o->no_curate,
                "use every generated scene (default: NAVSIM's curation, only scenes constant velocity fails and the expert passes)");
-  return std::function<int()>([o]() -> int {
-    const auto t0 = Clock::now();
-    if (o->epochs < 0) throw Error("demo: --epochs " + std::to_string(o->epochs) + " must be positive (0 = the recipe's)");
-    if (o->scenes < 0) throw Error("demo: --scenes " + std::to_string(o->scenes) + " must be positive (0 = the default)");
-    const int threads = set_threads(o->threads);
-    const int scenes = o->scenes > 0 ? o->scenes : (o->quick ? 120 : kDemoScenes);
-    // The k-means anchors need num_anchors training trajectories: refuse a world too small for
-    // them before generating it (the train split is ~ 1 - val - test of the scenes).
-    const int num_anchors = model::load_model_config(app::resolve_model_config("prix-tiny")).num_anchors;
-    {
-      const int k = num_anchors;
-      const int train_scenes = (int)std::floor(scenes * (1.0 - kDemoValFraction - kDemoTestFraction) * 0.8);
-      if (train_scenes < k)
-        throw Error("demo: --scenes " + std::to_string(scenes) + " gives about " + std::to_string(train_scenes) +
-                    " training scenes, fewer than the " + std::to_string(k) + " anchors k-means needs (prix-tiny num_anchors); "
-                    "use --scenes " + std::to_string((int)std::ceil(k / ((1.0 - kDemoValFraction - kDemoTestFraction) * 0.8))) + " or more");
-    }
-    // prix-tiny's thin convolutions do not split across intra-op threads (2 threads trained at 21
-    // samples/s, 1 at 19.5): two single-thread processes on the same global batch train at 35.
-    if (o->procs < 0 || o->procs > threads)
-      throw Error("demo: --procs " + std::to_string(o->procs) + " must be in [1, " + std::to_string(threads) + "] (the threads)");
-    const int procs = o->procs > 0 ? o->procs : (threads >= 2 ? 2 : 1);
-    // --quick writes elsewhere by default: its world (another size) must not meet a full run's.
-    const std::string out = fs::absolute(!o->out.empty() ? o->out : (o->quick ? "runs/demo-quick" : "runs/demo")).string();
-    make_dirs(out);
-    log_info("demo: " + std::to_string(scenes) + " scenes, seed " + std::to_string(o->seed) + ", " + std::to_string(threads) +
-             " threads (prix-tiny on " + std::to_string(procs) + " process(es)), report in " + out);
-    nlohmann::ordered_json timing;
-    auto lap = [&, last = Clock::now()](const std::string& what) mutable {
-      double s = std::chrono::duration<double>(Clock::now() - last).count();
-      timing[what] = s;
-      last = Clock::now();
-      log_info("demo: " + what + " done in " + std::to_string((int)s) + " s");
-    };
-    const std::string anchors = out + "/anchors.safetensors";
-    // 0. the training recipes (prix-tiny and the blind baseline, with the demo's anchors and a
-    // feature cache), checked before any work so that a bad --epochs fails at once
-    auto recipe = [&](const std::string& rel, const std::string& name, int epochs, int procs) {
-      auto tc = train::TrainConfig::from_file(app::resolve_config(rel));
-      // The recipe's batch is the global batch: each of the processes takes its share.
-      if (tc.batch_size % procs != 0)
-        throw Error("demo: --procs " + std::to_string(procs) + " does not divide " + rel + "'s batch_size " +
-                    std::to_string(tc.batch_size));
-      tc.batch_size /= procs;
-      tc.anchors = anchors;
-      tc.seed = o->seed;
-      tc.data.feature_cache = out + "/cache";
-      if (epochs > 0) tc.epochs = epochs;
-      if (o->quick) tc.val_every_epochs = 0, tc.schedule.type = "constant";
-      // The recipe's own checks (e.g. the warm-up must be shorter than --epochs) run on the result.
-      const std::string p = out + "/" + name + ".train.yaml";
-      tc = train::TrainConfig::from_string(tc.to_yaml(), rel + (epochs > 0 ? " with --epochs " + std::to_string(epochs) : ""));
-      write_file_atomic(p, tc.to_yaml());
-      return p;
-    };
-    // How each model trains: prix-tiny on `procs` processes sharing the threads; the blind MLP on
-    // one process and one thread (its matrices are too small to share: with two intra-op threads
-    // its 40 epochs took 56 s, the pool's workers spin-waiting between ops, with one 10 s).
-    struct Training {
-      std::string name, recipe;
-      int procs, threads;
-    };
-    const std::vector<Training> trainings = {
-        {"prix-tiny", recipe("configs/train/tiny.yaml", "prix-tiny", o->quick ? 1 : o->epochs, procs), procs,
-         std::max(1, threads / procs)},
-        {"ego-status-mlp", recipe("configs/train/ego-mlp.yaml", "ego-status-mlp", o->quick ? 2 : 0, 1), 1, 1}};
-    // 1. world
-    const std::string world = out + "/world";
-    world::CurationCounts curation;
-    const bool curated = !o->no_curate;
-    {
-      auto wc = world::load_world_config(app::resolve_config("configs/world/default.yaml"));
-      wc.curation.enabled = curated;
-      wc.val_fraction = kDemoValFraction, wc.test_fraction = kDemoTestFraction;
-      world::DatasetOptions d;
-      d.out = world, d.scenes = scenes, d.seed = o->seed, d.threads = threads;
-      if (wc.curation.enabled) d.filter = eval::curation_filter(wc.curation);
-      const auto st = world::generate_dataset(wc, d);
-      curation = st.curation;
-      if (wc.curation.enabled)
-        log_info("demo: curation kept " + std::to_string(st.curation.kept) + " of " + std::to_string(st.curation.candidates) +
-                 " candidate scenes");
-    }
-    lap("world");
-    const auto source = data::open_scene_source("world:" + world);
-    // 2. anchors
-    {
-      train::KMeansOptions k;
-      k.k = num_anchors, k.seed = o->seed;  // the model's num_anchors (prix-tiny: 20)
-      auto a = train::compute_anchors(train::load_trajectories(*source, "train"), k);
-      train::save_anchors(anchors, a, {{"data", world}, {"split", "train"}, {"seed", std::to_string(o->seed)}});
-    }
-    lap("anchors");
-    std::map<std::string, train::TrainRunResult> runs;
-    // 3. training
-    for (auto& t : trainings) {
-      train::TrainRunOptions r;
-      r.model_config = app::resolve_model_config(t.name);  // the model preset of the same name
-      r.train_config = t.recipe;
-      r.data = source->name();
-      r.out_dir = out + "/runs/" + t.name;
-      r.threads = t.threads;
-      fs::remove_all(r.out_dir);  // a demo run starts clean (use `prix train --resume` to continue)
-      runs[t.name] = train::run_training_local(r, t.procs);
-      lap("train " + t.name);
-    }
-    // 4. plan the test split with both models, score every agent
-    set_threads(threads);
-    const auto tokens = source->tokens("test");
-    // The four agents through the one Agent interface, as `prix eval --agent` builds them.
-    eval::AgentOptions agent_opt;
-    agent_opt.threads = threads;
-    agent_opt.progress = false;
-    std::map<std::string, eval::AgentPtr> agents_by_name = {
-        {"prix-tiny", eval::parse_agent("checkpoint:" + runs["prix-tiny"].final_weights, agent_opt)},
-        {"ego-status-mlp", eval::parse_agent("checkpoint:" + runs["ego-status-mlp"].final_weights, agent_opt)},
-        {"constant-velocity", eval::parse_agent("constant-velocity")},
-        {"expert", eval::parse_agent("expert")}};
-    std::map<std::string, Trajs> planned;
-    for (auto& name : {"prix-tiny", "ego-status-mlp"}) planned[name] = agents_by_name[name]->plan_split(source, "test");
-    nlohmann::ordered_json summary;
-    summary["agents"] = nlohmann::ordered_json::object();
-    std::map<std::string, std::vector<eval::SceneResult>> scored;  // agent -> per-scene results
-    std::map<std::string, eval::AgentFn> agent_fns;
-    std::vector<report::SceneInfo> scene_info(tokens.size());
-    eval::RunOptions ro;
-    ro.threads = threads;
-    ro.progress = false;
-    for (std::string agent : {"prix-tiny", "ego-status-mlp", "constant-velocity", "expert"}) {
-      const eval::AgentFn fn = planned.count(agent)
-                                   ? eval::planned_function(std::make_shared<const Trajs>(planned[agent]), agent)
-                                   : eval::scoring_function(agents_by_name[agent]);
-      auto te = Clock::now();
-      auto res = eval::score_scenes(tokens.size(), [&](size_t i) {
-        auto s = source->load(tokens[i], false);
-        scene_info[i] = {s.scenario, s.weather};
-        return s;
-      }, fn, ro);
-      agent_fns[agent] = fn;
-      eval::write_navsim_report(out + "/eval/" + agent, res, ro, {{"agent", agent}, {"data", world}, {"split", "test"}},
-                                std::chrono::duration<double>(Clock::now() - te).count());
-      summary["agents"][agent] = agent_summary(res);
-      scored[agent] = std::move(res);
-    }
-    // Per scenario kind: where the cameras help (SceneResult::name is the scenario kind).
-    std::map<std::string, std::map<std::string, std::vector<eval::SceneResult>>> by_kind;  // kind -> agent -> results
-    for (auto& [agent, res] : scored)
-      for (auto& r : res) by_kind[r.name][agent].push_back(r);
-    for (auto& [kind, per_agent] : by_kind)
-      for (auto& [agent, res] : per_agent) summary["by_kind"][kind][agent] = agent_summary(res);
-    // The margins the benchmark is about, with their paired standard errors (how far a rerun on
-    // another test split of the same size could move them).
-    const std::vector<std::string> margin_baselines = {"ego-status-mlp", "constant-velocity"};
-    for (const auto& other : margin_baselines) {
-      const auto m = eval::paired_margin(scored["prix-tiny"], scored[other]);
-      summary["margins"]["prix-tiny - " + other] = {{"PDMS", 100.0 * m.mean}, {"se", 100.0 * m.se}, {"scenes", m.scenes}};
-    }
-    lap("score");
-    // 5. closed loop: the same agents, plus pdm-closed, drive the first test scenes for 15 s
-    // (docs/closed-loop.md); their plans move the ego, the world answers, the cameras follow.
-    nlohmann::ordered_json closed;
-    {
-      const auto wcfg = eval::world_config_of_dataset(world);
-      const size_t n = std::min(tokens.size(), (size_t)(o->quick ? kQuickDriveScenes : kDemoDriveScenes));
-      const std::vector<std::string> drive_tokens(tokens.begin(), tokens.begin() + (long)n);
-      agents_by_name["pdm-closed"] = eval::parse_agent("pdm-closed");
-      eval::DriveRunOptions dro;
-      dro.threads = threads;
-      dro.progress = false;
-      std::vector<std::pair<std::string, std::vector<eval::RouteResult>>> driven;
-      for (std::string a : {"prix-tiny", "ego-status-mlp", "constant-velocity", "pdm-closed"}) {
-        dro.routes_dir = out + "/drive/routes/" + a;
-        fs::remove_all(dro.routes_dir);
-        driven.push_back({a, eval::drive_split(wcfg, drive_tokens, *agents_by_name[a], dro)});
-      }
-      eval::write_drive_outputs(out + "/drive", driven, {source->name(), "test", dro.drive});
-      std::vector<report::DrivenAgent> da;
-      for (auto& [a, routes] : driven) da.push_back({a, agents_by_name[a].get(), &routes});
-      report::report_drive_run(out + "/drive", wcfg, da, dro.drive, o->quick ? 1 : 2,
-                               {{"data", source->name()}, {"split", "test"}, {"scenes", std::to_string(n)}}, "prix demo: closed loop");
-      closed = closed_loop_summary(driven);
-      summary["closed_loop"] = closed["agents"];  // keyed by the agent names of "agents"
-      summary["closed_loop_margins"] = closed["margins"];
-      summary["closed_loop_by_kind"] = closed["by_kind"];
-      summary["closed_loop_scenes"] = n;
-    }
-    lap("closed loop");
-    // 5. pictures: planned vs expert on camera + BEV for a few test scenes of different kinds
-    make_dirs(out + "/pictures");
-    std::vector<std::string> pictures;
-    std::set<std::string> kinds;
-    for (auto& tok : tokens) {
-      if (pictures.size() >= 6) break;
-      auto s = source->load(tok, true);
-      if (kinds.count(s.scenario)) continue;
-      kinds.insert(s.scenario);
-      auto img = scene_picture(s, {{"expert", {eval::expert_trajectory(s), cv::Scalar(60, 200, 60)}},
-                                   {"prix-tiny", {planned["prix-tiny"].at(tok), cv::Scalar(0, 220, 255)}},
-                                   {"ego-status-mlp", {planned["ego-status-mlp"].at(tok), cv::Scalar(220, 80, 220)}}});
-      const std::string p = "pictures/" + s.scenario + "_" + tok + ".png";
-      viz::write_png(out + "/" + p, img);
-      pictures.push_back(p);
-    }
-    lap("pictures");
-    // 6. report
-    const double wall = std::chrono::duration<double>(Clock::now() - t0).count();
-    summary["wall_s"] = wall;
-    summary["seed"] = o->seed;
-    summary["threads"] = threads;
-    summary["scenes"] = {{"total", scenes}, {"train", source->tokens("train").size()}, {"val", source->tokens("val").size()},
-                         {"test", tokens.size()}};
-    summary["quick"] = o->quick;
-    if (curated)
-      summary["curation"] = {{"rule", "constant velocity PDMS < 0.8 and expert PDMS >= 0.8 (NAVSIM's curation)"},
-                             {"candidates", curation.candidates}, {"kept", curation.kept}};
-    summary["metric"] = "PDMS, navsim-v1.1 rules, 0-100 scale, test split";
-    for (auto& t : trainings) {
-      const auto& r = runs[t.name];
-      summary["training"][t.name] = {{"epochs", r.epochs},      {"steps", r.steps},   {"samples_per_s", r.samples_per_s},
-                                     {"processes", t.procs}, {"wall_s", r.wall_s}, {"weights", r.final_weights}};
-    }
-    summary["timing_s"] = timing;
-    summary["pictures"] = pictures;
-    summary["report"] = "report.html";
-    write_file_atomic(out + "/summary.json", summary.dump(2) + "\n");
-    {
-      report::ReportInput in;
-      in.title = "prix demo";
-      in.meta = {{"dataset", source->name() + (curated ? " (curated)" : "")}, {"split", "test"}, {"seed", std::to_string(o->seed)}};
-      if (o->quick) in.meta.push_back({"run", "--quick (pipeline check, not the planner)"});
-      for (std::string a : {"prix-tiny", "ego-status-mlp", "constant-velocity", "expert"}) in.agents.push_back({a, &scored[a], agent_fns[a]});
-      in.scenes = scene_info;
-      in.load_scene = [&](size_t i) { return source->load(tokens[i], true); };
-      for (auto& t : trainings)
-        for (auto& c : report::training_charts(out + "/runs/" + t.name, t.name)) in.charts.push_back(std::move(c));
-      report::ReportOptions rep_opt;
-      rep_opt.seed = o->seed;
-      auto st = report::write_html_report(out, in, rep_opt);
-      for (auto& w : st.warnings) log_warn("demo: report: " + w);
-    }
-    std::string md = "# prix demo\n\nSynthetic world, " + std::to_string(scenes) + " scenes (seed " + std::to_string(o->seed) +
-                     "), PDMS (NAVSIM v1.1 rules) on the " + std::to_string(tokens.size()) + "-scene test split, 0-100.\n\n" +
-                     (curated ? "Curated as NAVSIM curates its splits: of " + std::to_string(curation.candidates) +
-                                    " generated scenes, the " + std::to_string(curation.kept) +
-                                    " that constant velocity fails (PDMS < 0.8) and the expert passes (PDMS >= 0.8) are kept.\n\n"
-                              : std::string("Not curated (--no-curate): every generated scene.\n\n")) +
-                     "| agent | PDMS | NC | DAC | DDC | TTC | EP | C |\n|---|---|---|---|---|---|---|---|\n";
-    char buf[256];
-    for (auto& [name, j] : summary["agents"].items()) {
-      std::snprintf(buf, sizeof buf, "| %s | %.1f | %.1f | %.1f | %.1f | %.1f | %.1f | %.1f |\n", name.c_str(), j["PDMS"].get<double>(),
-                    j["NC"].get<double>(), j["DAC"].get<double>(), j["DDC"].get<double>(), j["TTC"].get<double>(), j["EP"].get<double>(),
-                    j["C"].get<double>());
-      md += buf;
-    }
-    md += "\nprix-tiny's margin (mean of the per-scene differences ± its paired standard error):";
-    for (size_t i = 0; i < margin_baselines.size(); ++i) {
-      const auto& j = summary["margins"]["prix-tiny - " + margin_baselines[i]];
-      std::snprintf(buf, sizeof buf, " over %s %+.1f ± %.1f PDMS%s", margin_baselines[i].c_str(), j["PDMS"].get<double>(),
-                    j["se"].get<double>(), i + 1 < margin_baselines.size() ? ";" : ".\n");
-      md += buf;
-    }
-    const std::vector<std::string> agents = {"prix-tiny", "ego-status-mlp", "constant-velocity", "expert"};
-    md += "\n### PDMS per scenario kind\n\n| kind | scenes |";
-    for (auto& a : agents) md += " " + a + " |";
-    md += "\n|---|---|";
-    for (size_t i = 0; i < agents.size(); ++i) md += "---|";
-    md += "\n";
-    for (auto& [kind, j] : summary["by_kind"].items()) {
-      md += "| " + kind + " | " + std::to_string(j["prix-tiny"]["scenes"].get<int>()) + " |";
-      for (auto& a : agents) {
-        std::snprintf(buf, sizeof buf, " %.1f |", j[a]["PDMS"].get<double>());
-        md += buf;
-      }
-      md += "\n";
-    }
-    md += closed_loop_markdown(closed);
-    std::snprintf(buf, sizeof buf, "\nWall time %.0f s on %d threads.\n\n", wall, threads);
-    md += buf;
-    md += "## Training\n\n![prix-tiny losses](runs/prix-tiny/loss_curves.png)\n\n![ego-status MLP losses](runs/ego-status-mlp/loss_curves.png)\n\n";
-    md += "## Planned (yellow: prix-tiny, magenta: ego-status MLP) vs expert (green)\n\n";
-    for (auto& p : pictures) md += "![](" + p + ")\n\n";
-    md += "Per-agent reports (scenes.csv with the reason of every zero, worst scenes): `eval/<agent>/`.\n";
-    write_file_atomic(out + "/summary.md", md);
-    std::printf("\n%s", md.substr(0, md.find("\n## Training")).c_str());
-    std::printf("report: %s/report.html (summary.md, summary.json, pictures/, runs/, eval/; closed loop: drive/report.html)\n", out.c_str());
-    return 0;
-  });
+  return std::function<int()>([o]() -> int { return DemoRun(*o).run(); });
 });
 }  // namespace

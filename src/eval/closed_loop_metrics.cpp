@@ -348,17 +348,14 @@ double b2d_penalty(const std::string& kind) {
   return 1.0;
 }
 
-ClosedLoopScores score_rollout(const RolloutTrace& tr, const scene::Map& map, const geom::Polyline& route,
-                               const std::vector<std::string>& route_roadblock_ids) {
-  ClosedLoopScores out;
-  const size_t N = tr.ego.size();
-  if (N == 0) return out;
-  const MapIndex mi(map, route_roadblock_ids);
-  const std::vector<EgoStep> es = ego_steps(tr.ego, mi);
-  auto& inf = out.infractions;
-  NuplanScores& np = out.nuplan;
+namespace {
 
-  const CollisionPass cp = collisions(tr, es, inf);
+// nuPlan's closed-loop score of the rollout (spec A): the multipliers and the weighted mean.
+NuplanScores nuplan_scores(const RolloutTrace& tr, const std::vector<EgoStep>& es, const geom::Polyline& route,
+                           CollisionPass& cp, std::vector<Infraction>& inf) {
+  NuplanScores np;
+  const size_t N = tr.ego.size();
+  cp = collisions(tr, es, inf);
   auto f = [](int n, int thr) { return std::max(0.0, 1.0 - (double)n / (thr + 1)); };
   np.no_at_fault_collisions = cp.at_fault_steps.empty() ? 1.0 : f(cp.vru, 0) * f(cp.vehicle, 0) * f(cp.object, 1);
   for (size_t k = 0; k < N; ++k)
@@ -383,9 +380,13 @@ ClosedLoopScores score_rollout(const RolloutTrace& tr, const scene::Map& map, co
   np.comfort = comfortable(tr.ego) ? 1.0 : 0.0;
   np.score = np.no_at_fault_collisions * np.drivable_area_compliance * np.driving_direction_compliance * np.making_progress *
              (5 * np.progress + 5 * np.time_to_collision + 4 * np.speed_limit + 2 * np.comfort) / 16.0;
+  return np;
+}
 
-  // Bench2Drive (spec B): leaving the road ends the route; red lights, collisions, a blocked ego.
-  Bench2DriveScores& b = out.b2d;
+// The step the route ends at (the ego centre leaves the drivable area; spec B.1), with its
+// infractions: route_deviation there and off_road at the first corner off before it.
+int route_end(const std::vector<EgoStep>& es, const MapIndex& mi, Bench2DriveScores& b, std::vector<Infraction>& inf) {
+  const size_t N = es.size();
   int end = (int)N - 1;
   for (size_t k = 0; k < N; ++k)
     if (es[k].off_drivable && !mi.drivable->covers_point(es[k].c.c[4])) {
@@ -403,7 +404,11 @@ ClosedLoopScores score_rollout(const RolloutTrace& tr, const scene::Map& map, co
       inf.push_back(x);
       break;
     }
-  // Red light: the ego centre enters a lane connector while its light is red.
+  return end;
+}
+
+// Red light (spec B.2): the ego centre enters a lane connector while its light is red, once per connector.
+void red_lights(const RolloutTrace& tr, const std::vector<EgoStep>& es, int end, std::vector<Infraction>& inf) {
   std::set<std::string> ran;
   for (int k = 1; k <= end; ++k) {
     const auto* l = es[k].lane;
@@ -416,8 +421,49 @@ ClosedLoopScores score_rollout(const RolloutTrace& tr, const scene::Map& map, co
         inf.push_back(x);
       }
   }
-  const double route_len = std::max(X, 0.0);
-  const double driven = along(route, center_of(tr.ego[end])) - along(route, e0);
+}
+
+// Efficiency (spec B.6): ego speed over the mean speed of the other vehicles at 20 route checkpoints, %.
+double efficiency(const RolloutTrace& tr, const std::vector<EgoStep>& es, const geom::Polyline& route, int end, double route_len) {
+  const geom::Vec2 e0 = es.front().c.c[4];
+  double eff_sum = 0;
+  int eff_n = 0, next_cp = 1;
+  for (int k = 0; k <= end && route_len >= kProgressThresholdM; ++k) {
+    const double rc = (along(route, es[k].c.c[4]) - along(route, e0)) / route_len;
+    if (rc * 20 < next_cp) continue;
+    next_cp = (int)std::floor(rc * 20) + 1;
+    double vs = 0;
+    int n = 0;
+    for (auto& a : tr.agents[k])
+      if (a.type == scene::AgentType::Vehicle) vs += std::hypot(a.vx, a.vy), ++n;
+    if (n == 0 || vs <= 0) continue;
+    const double pct = 100.0 * es[k].speed / (vs / n);
+    if (pct > 1000) continue;
+    eff_sum += pct, ++eff_n;
+  }
+  return eff_n ? eff_sum / eff_n : -1.0;
+}
+
+// Comfortness (spec B.7): the share of 20-frame chunks inside nuPlan's comfort bounds.
+double chunk_comfort(const States& ego) {
+  int chunks = 0, good = 0;
+  for (size_t s0 = 0; s0 + kB2dComfortWindow <= ego.size(); s0 += kB2dComfortWindow) {
+    States c(ego.begin() + s0, ego.begin() + s0 + kB2dComfortWindow);
+    ++chunks;
+    good += comfortable(c) ? 1 : 0;
+  }
+  return chunks ? (double)good / chunks : 1.0;
+}
+
+// Bench2Drive's statistics of the rollout (spec B), the infractions added to `inf`.
+Bench2DriveScores b2d_scores(const RolloutTrace& tr, const std::vector<EgoStep>& es, const MapIndex& mi,
+                             const geom::Polyline& route, double expert_progress_m, std::vector<Infraction>& inf) {
+  Bench2DriveScores b;
+  const size_t N = es.size();
+  const int end = route_end(es, mi, b, inf);
+  red_lights(tr, es, end, inf);
+  const double route_len = std::max(expert_progress_m, 0.0);
+  const double driven = along(route, es[end].c.c[4]) - along(route, es.front().c.c[4]);
   b.route_completion = route_len < kProgressThresholdM ? 1.0 : std::clamp(driven / route_len, 0.0, 1.0);
   // Blocked: standing still for the last 5 s short of the route's end (Bench2Drive's 60 s on a 15 s run).
   const int still = 50;
@@ -436,32 +482,24 @@ ClosedLoopScores score_rollout(const RolloutTrace& tr, const scene::Map& map, co
   bool clean = true;
   for (auto& x : inf) clean &= b2d_penalty(x.kind) == 1.0 && x.kind != "route_deviation";
   b.success = b.route_completion >= kB2dCompletion && clean;
-  // Efficiency: ego speed over the mean speed of the other vehicles, at 20 checkpoints of the route.
-  double eff_sum = 0;
-  int eff_n = 0, next_cp = 1;
-  for (int k = 0; k <= end && route_len >= kProgressThresholdM; ++k) {
-    const double rc = (along(route, es[k].c.c[4]) - along(route, e0)) / route_len;
-    if (rc * 20 < next_cp) continue;
-    next_cp = (int)std::floor(rc * 20) + 1;
-    double vs = 0;
-    int n = 0;
-    for (auto& a : tr.agents[k])
-      if (a.type == scene::AgentType::Vehicle) vs += std::hypot(a.vx, a.vy), ++n;
-    if (n == 0 || vs <= 0) continue;
-    const double pct = 100.0 * es[k].speed / (vs / n);
-    if (pct > 1000) continue;
-    eff_sum += pct, ++eff_n;
-  }
-  b.efficiency = eff_n ? eff_sum / eff_n : -1.0;
-  // Comfortness: the share of 20-frame chunks inside nuPlan's comfort bounds.
-  int chunks = 0, good = 0;
-  for (size_t s0 = 0; s0 + kB2dComfortWindow <= N; s0 += kB2dComfortWindow) {
-    States c(tr.ego.begin() + s0, tr.ego.begin() + s0 + kB2dComfortWindow);
-    ++chunks;
-    good += comfortable(c) ? 1 : 0;
-  }
-  b.comfort = chunks ? (double)good / chunks : 1.0;
+  b.efficiency = efficiency(tr, es, route, end, route_len);
+  b.comfort = chunk_comfort(tr.ego);
+  return b;
+}
 
+}  // namespace
+
+ClosedLoopScores score_rollout(const RolloutTrace& tr, const scene::Map& map, const geom::Polyline& route,
+                               const std::vector<std::string>& route_roadblock_ids) {
+  ClosedLoopScores out;
+  const size_t N = tr.ego.size();
+  if (N == 0) return out;
+  const MapIndex mi(map, route_roadblock_ids);
+  const std::vector<EgoStep> es = ego_steps(tr.ego, mi);
+  auto& inf = out.infractions;
+  CollisionPass cp;
+  out.nuplan = nuplan_scores(tr, es, route, cp, inf);
+  out.b2d = b2d_scores(tr, es, mi, route, out.nuplan.expert_progress_m, inf);
   for (auto& x : inf) {
     x.step = std::clamp(x.step, 0, (int)N - 1);
     x.t_s = x.step * kDtS;
