@@ -5,6 +5,7 @@
 #include <map>
 #include <memory>
 #include <mutex>
+#include <set>
 
 #include <nlohmann/json.hpp>
 
@@ -243,6 +244,23 @@ int eval_nuscenes_data(const Opts& o) {
   return 0;
 }
 
+// A trajectories FILE with plans for scenes the split does not hold (another split, a typo, a
+// stale file): said once, with the count and the first of them, instead of ignored in silence.
+void warn_unused_trajectories(const Opts& o, const std::vector<std::string>& ids) {
+  if (o.agent.empty() || o.agent == "expert" || o.agent == "constant-velocity" || o.agent == "pdm-closed" ||
+      o.agent == "case" || is_checkpoint_spec(o.agent))
+    return;
+  const auto trajs = read_trajectories_file(o.agent);
+  const std::set<std::string> in_split(ids.begin(), ids.end());
+  size_t extra = 0;
+  std::string first;
+  for (auto& [token, poses] : trajs)
+    if (!in_split.count(token) && !extra++) first = token;
+  if (extra)
+    std::fprintf(stderr, "prix eval: %s: %zu of %zu trajectories are for scenes not in split '%s' (not scored); first: %s\n",
+                 o.agent.c_str(), extra, trajs.size(), o.split.c_str(), app::one_printable_line(first).c_str());
+}
+
 // One agent scored on a --data split: the report folder as it has always been. With `collect`
 // (several --agent), the results go there and report.html is left to the caller.
 struct Collected {
@@ -278,6 +296,7 @@ int eval_data(Opts& o, const RunOptions& opt, SubmissionFormat sub_format, std::
     auto planned = std::make_shared<Planned>();
     if (!o.submission.empty()) agent = recording(agent, planned);
     const auto ids = source->tokens(o.split);
+    warn_unused_trajectories(o, ids);
     std::vector<report::SceneInfo> info(ids.size());
     auto res = score_scenes(ids.size(), [&](size_t i) {
           auto s = source->load(ids[i], false);

@@ -4,6 +4,7 @@
 #include <unistd.h>
 
 #include <filesystem>
+#include <fstream>
 
 #include "../common/run_command.h"
 #include "../common/scratch.h"
@@ -79,4 +80,29 @@ TEST(EvalCliRules, ACheckpointWithoutItsModelSaysWhatToDo) {
   fs::remove_all(out), fs::remove_all(w), fs::remove(f);
 }
 
+}  // namespace
+
+namespace {
+TEST(EvalCliRules, TrajectoriesForScenesOutsideTheSplitAreSaid) {
+  using namespace prix;
+  const std::string w = world("rules_world4"), out = test_support::scratch_path("rules_out4");
+  fs::remove_all(out);
+  std::string json = "{";
+  std::ifstream split(w + "/splits/train.txt");
+  std::string tok;
+  int n = 0;
+  const std::string pose = "[[1,0,0],[2,0,0],[3,0,0],[4,0,0],[5,0,0],[6,0,0],[7,0,0],[8,0,0]]";
+  while (std::getline(split, tok))
+    if (!tok.empty()) json += std::string(n++ ? "," : "") + "\"" + tok + "\": " + pose;
+  json += ", \"zz_not_a_scene\": " + pose + ", \"zz_other\": " + pose + "}";
+  const std::string f = test_support::scratch_path("rules_trajs4.json");
+  write_file_atomic(f, json);
+  const auto r = run_command(std::string(PRIX_BINARY) + " eval --data " + w + " --split train --agent " + f +
+                             " --no-progress --no-report --out " + out);
+  EXPECT_EQ(r.code, 0) << r.out;
+  EXPECT_NE(r.out.find("2 of " + std::to_string(n + 2) + " trajectories are for scenes not in split 'train' (not scored); first: zz_not_a_scene"),
+            std::string::npos)
+      << r.out;
+  fs::remove_all(out), fs::remove_all(w), fs::remove(f);
+}
 }  // namespace
