@@ -11,6 +11,7 @@
 #include <nlohmann/json.hpp>
 #include <set>
 
+#include "prix/scene/front_rig.h"
 #include "prix/core/atomic_file.h"
 #include "prix/core/error.h"
 #include "prix/core/image_io.h"
@@ -202,7 +203,7 @@ int convert_navsim(const Opts& o) {
   m["scenes"] = written.size();
   m["skipped"] = bad;
   m["splits"] = {{split, written.size()}};
-  m["camera"] = {{"names", {"cam_l0", "cam_f0", "cam_r0"}}, {"width", 1920}, {"height", 1080}, {"format", "jpeg"},
+  m["camera"] = {{"names", {scene::front_rig::kMounts[0].name, scene::front_rig::kMounts[1].name, scene::front_rig::kMounts[2].name}}, {"width", 1920}, {"height", 1080}, {"format", "jpeg"},
                  {"images", o.copy_images ? "copied" : "referenced"}};
   m["frames"] = {{"history", src.filter().num_history_frames}, {"future", src.filter().num_future_frames},
                  {"interval_s", 0.5}, {"current_index", src.filter().num_history_frames - 1}};

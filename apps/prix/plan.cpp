@@ -9,6 +9,7 @@
 #include <sstream>
 
 #include "common.h"
+#include "prix/scene/front_rig.h"
 #include "prix/core/atomic_file.h"
 #include "prix/core/error.h"
 #include "prix/core/image_io.h"
@@ -106,8 +107,7 @@ prix::app::Verb v("plan", prix::app::tensor_verb_help("plan"), [](CLI::App& sub)
     } else {
       for (auto& t : o->statuses) sts.push_back(parse_status(t));
       s.token = "plan";
-      const char* names[3] = {"cam_l0", "cam_f0", "cam_r0"};
-      for (int i = 0; i < 3; ++i) s.cameras.push_back(load_view(o->images[i], names[i]));
+      for (int i = 0; i < 3; ++i) s.cameras.push_back(load_view(o->images[i], scene::front_rig::kMounts[i].name));
       for (int i = 1; i < 3; ++i)
         if (s.cameras[i].width != s.cameras[0].width || s.cameras[i].height != s.cameras[0].height)
           throw FileError(o->images[i], "all three views must have the same size");

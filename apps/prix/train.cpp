@@ -20,6 +20,7 @@ prix::app::Verb v("train", prix::app::tensor_verb_help("train"), [](CLI::App& su
   auto* so = sub.add_option("--seed", *seed, "seed (overrides the recipe's)");
   prix::app::add_threads_option(sub, o->threads, "intra-op threads (default: all cores)");
   sub.add_option("--epochs", o->epochs, "override the recipe's epoch count");
+  sub.add_option("--anchors", o->anchors, "trajectory anchors (prix anchors --out FILE), overriding the recipe's anchors:");
   sub.add_option("--train-split", o->train_split, "training split")->capture_default_str();
   sub.add_option("--val-split", o->val_split, "validation split")->capture_default_str();
   sub.add_option("--procs", *procs,

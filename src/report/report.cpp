@@ -17,6 +17,7 @@
 
 #include "prix/core/atomic_file.h"
 #include "prix/core/error.h"
+#include "prix/core/hash.h"
 #include "prix/core/image_io.h"
 #include "prix/geom/se2.h"
 #include "prix/viz/curves.h"
@@ -119,12 +120,7 @@ json ring_json(const std::vector<Vec2>& g, const Pose2& ego) {
   return a;
 }
 
-uint64_t splitmix(uint64_t& s) {
-  uint64_t z = (s += 0x9E3779B97F4A7C15ull);
-  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
-  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
-  return z ^ (z >> 31);
-}
+uint64_t splitmix(uint64_t& s) { return splitmix64_next(s); }
 
 std::string utc_now() {
   std::time_t t = std::time(nullptr);

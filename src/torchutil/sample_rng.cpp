@@ -1,5 +1,7 @@
 #include "prix/torchutil/sample_rng.h"
 
+#include "prix/core/hash.h"
+
 #include <ATen/CPUGeneratorImpl.h>
 #include <ATen/ops/cat.h>
 #include <ATen/ops/dropout.h>
@@ -21,12 +23,6 @@ struct State {
 };
 thread_local State g_state;
 
-uint64_t splitmix64(uint64_t x) {
-  x += 0x9E3779B97F4A7C15ull;
-  x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ull;
-  x = (x ^ (x >> 27)) * 0x94D049BB133111EBull;
-  return x ^ (x >> 31);
-}
 
 // Draws `sizes` sample by sample: slice b (leading rows [b·m, (b+1)·m)) from sample b's
 // generator for this draw. `fill(shape, gen)` makes one slice on the CPU.

@@ -188,6 +188,7 @@ std::vector<std::string> train_command_args(const std::string& exe, const TrainR
                                 std::to_string(opt.threads), "--dist-timeout", fmt(opt.dist_timeout_s)};
   if (opt.has_seed) a.insert(a.end(), {"--seed", std::to_string(opt.seed)});
   if (opt.epochs > 0) a.insert(a.end(), {"--epochs", std::to_string(opt.epochs)});
+  if (!opt.anchors.empty()) a.insert(a.end(), {"--anchors", opt.anchors});
   if (opt.resume) a.push_back("--resume");
   if (opt.force) a.push_back("--force");
   return a;

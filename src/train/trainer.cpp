@@ -80,6 +80,10 @@ TrainRunResult run_training(const TrainRunOptions& opt) {
   auto mcfg = model::load_model_config(opt.model_config);
   auto tcfg = TrainConfig::from_file(opt.train_config);
   if (opt.has_seed) tcfg.seed = opt.seed;
+  if (!opt.anchors.empty()) {
+    if (!file_exists(opt.anchors)) throw FileError(opt.anchors, "no such anchors file (--anchors; prix anchors writes one)");
+    tcfg.anchors = opt.anchors;  // into the effective recipe the run folder keeps
+  }
   if (opt.epochs < 0) throw Error("train: --epochs " + std::to_string(opt.epochs) + " must be positive (0 = the recipe's)");
   if (opt.epochs > 0) {
     // An override goes through the recipe's own checks (schedule vs epochs) before any work.
@@ -127,7 +131,11 @@ TrainRunResult run_training(const TrainRunOptions& opt) {
     auto a = load_anchors(tcfg.anchors);
     if (m->anchors().defined()) m->set_anchors(a);
     anchors = a;
-    if (dist->is_main()) log_info("anchors from " + tcfg.anchors);
+    if (dist->is_main()) log_info("anchors: " + tcfg.anchors + " (" + std::to_string(a.size(0)) + " trajectories)");
+  } else if (dist->is_main() && anchors.defined()) {
+    // Said, not silent: a user who just ran `prix anchors` expects those to be used.
+    log_info("anchors: the model's built-in " + std::to_string(anchors.size(0)) +
+             " (the recipe names none; pass --anchors FILE from prix anchors, or set anchors: in the recipe)");
   }
   if (dist->active()) {
     // Ranks started with different inputs would train apart (or stop in a collective after an

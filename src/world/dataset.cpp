@@ -1,3 +1,4 @@
+#include "prix/scene/front_rig.h"
 #include "prix/world/dataset.h"
 
 #include <signal.h>
@@ -124,7 +125,7 @@ std::string manifest_text(const WorldConfig& cfg, const std::vector<PlannedScene
   std::map<std::string, int> n;
   for (auto& p : plan) n[p.split]++;
   j["splits"] = {{"train", n["train"]}, {"val", n["val"]}, {"test", n["test"]}};
-  j["camera"] = {{"names", {"cam_l0", "cam_f0", "cam_r0"}}, {"width", cfg.camera_width}, {"height", cfg.camera_height},
+  j["camera"] = {{"names", {scene::front_rig::kMounts[0].name, scene::front_rig::kMounts[1].name, scene::front_rig::kMounts[2].name}}, {"width", cfg.camera_width}, {"height", cfg.camera_height},
                  {"format", "jpeg"}, {"jpeg_quality", cfg.jpeg_quality}};
   j["frames"] = {{"history", 4}, {"future", 10}, {"interval_s", 0.5}, {"current_index", 3}};
   j["config_yaml"] = world_config_yaml(cfg);

@@ -48,15 +48,39 @@ TEST(TrainCli, TrainsScoresAndRejectsBadRecipes) {
               "/checkpoints/final.safetensors --out " + (dir / "report").string());
   ASSERT_EQ(e.code, 0) << e.out;
   EXPECT_TRUE(fs::exists(dir / "report" / "summary.json"));
+  // Two scoring paths that must agree: the trainer's validation PDMS at its last epoch (the
+  // weights final.safetensors holds) and `prix eval` of that checkpoint on the same split.
+  {
+    std::ifstream v(fs::path(run) / "validation.csv");
+    std::string line, last;
+    while (std::getline(v, line))
+      if (!line.empty()) last = line;
+    ASSERT_EQ(last.rfind("2,", 0), 0u) << last;  // epoch 2
+    const double val_pdms = std::stod(last.substr(2, last.find(',', 2) - 2));
+    std::ifstream sj(dir / "report" / "summary.json");
+    std::string js((std::istreambuf_iterator<char>(sj)), {});
+    const size_t at = js.find("\"PDMS\": ");
+    ASSERT_NE(at, std::string::npos) << js;
+    const double eval_pdms = std::stod(js.substr(at + 8));
+    EXPECT_NEAR(val_pdms, eval_pdms, 1e-6) << "validation.csv " << last << " vs eval " << eval_pdms;
+  }
   // mixed_precision: true trains under bf16 autocast (AVX-512 BF16 or not, CPU autocast runs).
   {
     std::ofstream r(dir / "amp.yaml");
-    r << "epochs: 1\nbatch_size: 4\nval_every_epochs: 0\nmax_steps_per_epoch: 2\nlog_every_steps: 1\nmixed_precision: true\nanchors: "
-      << (dir / "a.safetensors").string() << "\nschedule: {type: constant}\ndata: {num_workers: 1}\n";
+    r << "epochs: 1\nbatch_size: 4\nval_every_epochs: 0\nmax_steps_per_epoch: 2\nlog_every_steps: 1\nmixed_precision: true\n"
+      << "schedule: {type: constant}\ndata: {num_workers: 1}\n";
   }
+  // The anchors given on the command line (the recipe names none): used, said, and kept in the
+  // effective recipe.
   auto amp = sh(bin + " train --model prix-tiny --train " + (dir / "amp.yaml").string() + " --data " + (dir / "world").string() +
-                " --out " + (dir / "run_amp").string() + " --threads 1");
+                " --out " + (dir / "run_amp").string() + " --threads 1 --anchors " + (dir / "a.safetensors").string());
   ASSERT_EQ(amp.code, 0) << amp.out;
+  EXPECT_NE(amp.out.find("anchors: " + (dir / "a.safetensors").string() + " (20 trajectories)"), std::string::npos) << amp.out;
+  {
+    std::ifstream eff2(dir / "run_amp" / "train_config.yaml");
+    std::string all2((std::istreambuf_iterator<char>(eff2)), {});
+    EXPECT_NE(all2.find((dir / "a.safetensors").string()), std::string::npos) << all2;
+  }
   EXPECT_NE(amp.out.find("mixed precision: autocast bf16"), std::string::npos) << amp.out;
   {
     std::ifstream m(dir / "run_amp" / "metrics.csv");

@@ -24,6 +24,7 @@ struct TrainRunOptions {
   uint64_t seed = 0;         // overrides the recipe's seed when has_seed
   int threads = 0;           // torch intra-op threads (0 = all cores)
   int epochs = 0;            // > 0 overrides the recipe
+  std::string anchors;       // non-empty overrides the recipe's anchors (prix anchors output)
   bool progress = true;
   // --resume with a recipe or model config different from the run's: refused unless forced (the
   // change is then recorded in the run folder's forced_resumes.log).

@@ -9,21 +9,17 @@
 #include <tuple>
 #include <vector>
 
+#include "prix/core/hash.h"
 #include "prix/geom/polyline.h"
 #include "prix/scene/scene.h"
 
 namespace prix::world {
 
-// Deterministic RNG (splitmix64), portable across standard libraries.
+// Deterministic RNG (core/hash.h splitmix64), portable across standard libraries.
 struct Rng {
   uint64_t state;
   explicit Rng(uint64_t seed) : state(seed) {}
-  uint64_t next() {
-    uint64_t z = (state += 0x9E3779B97F4A7C15ull);
-    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
-    z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
-    return z ^ (z >> 31);
-  }
+  uint64_t next() { return splitmix64_next(state); }
   double u() { return (next() >> 11) * (1.0 / 9007199254740992.0); }  // [0, 1)
   double u(double a, double b) { return a + (b - a) * u(); }
   int i(int a, int b) { return a + (int)(next() % (uint64_t)(b - a + 1)); }  // inclusive
