@@ -296,8 +296,10 @@ class DemoRun {
       r.data = source_->name();
       r.out_dir = out_ + "/runs/" + t.name;
       r.threads = t.threads;
+      r.validate = app::pdms_validation(t.threads);  // what `prix train` validates with
       fs::remove_all(r.out_dir);  // a demo run starts clean (use `prix train --resume` to continue)
       runs_[t.name] = train::run_training_local(r, t.procs);
+      app::plot_run_curves(r.out_dir);
       lap("train " + t.name);
     }
   }

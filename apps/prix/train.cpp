@@ -33,7 +33,9 @@ prix::app::Verb v("train", prix::app::tensor_verb_help("train"), [](CLI::App& su
     o->model_config = prix::app::resolve_model_config(o->model_config);
     o->has_seed = so->count() > 0;
     o->seed = *seed;
+    o->validate = prix::app::pdms_validation(o->threads);
     auto r = prix::train::run_training_local(*o, *procs);
+    prix::app::plot_run_curves(o->out_dir);
     if (!r.final_weights.empty()) {
       std::printf("trained %d epochs, %lld steps, %.1f samples/s, %.0f s; weights: %s\n", r.epochs, (long long)r.steps,
                   r.samples_per_s, r.wall_s, r.final_weights.c_str());

@@ -3,21 +3,12 @@
 #include <torch/torch.h>
 
 #include "prix/core/progress.h"
+#include "prix/model/feature_spec.h"
 #include "prix/model/planner_head.h"
 
 namespace prix::infer {
 
-data::FeatureSpec feature_spec_for(const model::ModelConfig& c) {
-  data::FeatureSpec s;
-  s.image_width = c.image_w, s.image_height = c.image_h;
-  s.bev_rows = c.bev_h, s.bev_cols = c.bev_w;
-  // The BEV target always covers 32 m ahead x 64 m wide; smaller maps use coarser pixels.
-  s.bev_pixel_m = 32.0 / c.bev_h;
-  s.num_agents = c.num_agents;
-  s.num_poses = c.num_poses;
-  s.three_camera_stitch_only = c.planner == "diffusion" && c.planner_grid_sampling == "camera";
-  return s;
-}
+data::FeatureSpec feature_spec_for(const model::ModelConfig& c) { return model::feature_spec_for(c); }
 
 std::map<std::string, std::vector<geom::Pose2>> predict_dataset(model::DrivingModel m, const data::SceneDataset& ds,
                                                                 const PredictOptions& opt) {

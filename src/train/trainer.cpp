@@ -14,8 +14,7 @@
 #include "prix/data/mirror.h"
 #include "prix/core/run_lock.h"
 #include "prix/data/source_spec.h"
-#include "prix/eval/runner.h"
-#include "prix/infer/batch_predict.h"
+#include "prix/model/feature_spec.h"
 #include "prix/model/import.h"
 #include "prix/model/prix_model.h"
 #include "prix/model/weights.h"
@@ -27,7 +26,7 @@
 #include "prix/train/checkpoint.h"
 #include "prix/train/loop.h"
 #include "prix/train/train_config.h"
-#include "prix/viz/curves.h"
+#include "prix/train/run_folder.h"
 
 namespace prix::train {
 
@@ -37,43 +36,6 @@ void append_line(const std::string& path, const std::string& line) {
   write_file_atomic(path, old + line + "\n");
 }
 }  // namespace
-
-ValidationScore score_split(const scene::SceneSource& source, const std::vector<std::string>& tokens,
-                            const std::map<std::string, std::vector<geom::Pose2>>& traj, int threads, bool progress) {
-  eval::RunOptions ro;
-  ro.threads = std::max(1, threads);
-  ro.progress = progress;
-  ro.worst_pngs = 0;
-  auto results = eval::score_scenes(
-      tokens.size(), [&](size_t i) { return source.load(tokens[i], false); },
-      [&](const scene::Scene& s, const eval::SceneScorer&) {
-        auto it = traj.find(s.token);
-        if (it == traj.end()) throw Error("no trajectory for scene " + s.token);
-        return it->second;
-      },
-      ro);
-  const auto sum = eval::summarize(results, ro.version);
-  ValidationScore v;
-  v.scenes = sum.valid;
-  v.invalid = sum.invalid;
-  v.pdms = sum.valid ? sum.score : 0.0;
-  for (const char* k : {"NC", "DAC", "TTC", "EP", "C"}) v.sub[k] = sum.valid ? sum.metric(k) : 0.0;
-  return v;
-}
-
-void plot_run_curves(const std::string& run) {
-  const std::string csv = run + "/metrics.csv";
-  if (!file_exists(csv)) return;
-  auto series = viz::series_from_csv(csv, "step", {}, {"epoch", "lr", "samples_per_s"});
-  viz::PlotStyle st;
-  st.title = "training losses (" + run + ")";
-  st.log_y = true;
-  viz::plot_series(run + "/loss_curves.png", series, st);
-  auto lr = viz::series_from_csv(csv, "step", {"lr"});
-  viz::PlotStyle ls;
-  ls.title = "learning rate";
-  viz::plot_series(run + "/lr.png", lr, ls);
-}
 
 TrainRunResult run_training(const TrainRunOptions& opt) {
   auto t_start = std::chrono::steady_clock::now();
@@ -153,7 +115,7 @@ TrainRunResult run_training(const TrainRunOptions& opt) {
     dist->broadcast_module(*m);
   }
   const bool with_camera = m->reads_camera();
-  auto spec = infer::feature_spec_for(mcfg);
+  auto spec = model::feature_spec_for(mcfg);
   const auto source = data::open_scene_source(opt.data);
   data::SceneDataset train_ds(source, opt.train_split, spec, with_camera, tcfg.data.feature_cache);
   if (tcfg.data.command_repeats != std::vector<int>{1, 1, 1, 1}) {
@@ -177,7 +139,7 @@ TrainRunResult run_training(const TrainRunOptions& opt) {
                   opt.train_split + "' are missing (first: " + first + ")");
   }
   std::unique_ptr<data::SceneDataset> val_ds;
-  if (tcfg.val_every_epochs > 0) {
+  if (tcfg.val_every_epochs > 0 && opt.validate) {
     try {
       val_ds = std::make_unique<data::SceneDataset>(source, opt.val_split, spec, with_camera, tcfg.data.feature_cache);
     } catch (const Error& e) {
@@ -195,8 +157,8 @@ TrainRunResult run_training(const TrainRunOptions& opt) {
   }
   make_dirs(opt.out_dir);
   if (dist->is_main()) {
-    write_file_atomic(opt.out_dir + "/train_config.yaml", tcfg.to_yaml());
-    write_file_atomic(opt.out_dir + "/model_config.yaml", mcfg.to_yaml());
+    write_file_atomic(opt.out_dir + "/" + run_folder::kTrainConfig, tcfg.to_yaml());
+    write_file_atomic(opt.out_dir + "/" + run_folder::kModelConfig, mcfg.to_yaml());
   }
   TrainOptimizer optim(*m, tcfg.optim, tcfg.schedule, tcfg.epochs);
   data::PrefetchLoader loader(train_ds, std::max(1, tcfg.data.num_workers));
@@ -250,13 +212,9 @@ TrainRunResult run_training(const TrainRunOptions& opt) {
     return compute_losses(out, b.targets, anchors, tcfg.loss, box_normalizer);
   };
   hooks.end_of_epoch = [&](int epoch) {
-    if (!val_ds || !dist->is_main()) return;
+    if (!val_ds || !opt.validate || !dist->is_main()) return;
     if ((epoch + 1) % tcfg.val_every_epochs != 0 && epoch + 1 != tcfg.epochs) return;
-    infer::PredictOptions po;
-    po.progress = false;
-    po.workers = std::max(1, tcfg.data.num_workers);
-    auto traj = infer::predict_dataset(m, *val_ds, po);
-    auto v = score_split(*source, val_ds->tokens(), traj, threads, false);
+    auto v = opt.validate(m, *val_ds, epoch + 1);
     v.epoch = epoch + 1;
     res.validation.push_back(v);
     log_info("epoch " + std::to_string(epoch + 1) + ": validation PDMS " + std::to_string(100 * v.pdms) + " on " +
@@ -266,7 +224,7 @@ TrainRunResult run_training(const TrainRunOptions& opt) {
       csv += std::to_string(x.epoch) + "," + std::to_string(x.pdms) + "," + std::to_string(x.sub["NC"]) + "," +
              std::to_string(x.sub["DAC"]) + "," + std::to_string(x.sub["TTC"]) + "," + std::to_string(x.sub["EP"]) + "," +
              std::to_string(x.sub["C"]) + "," + std::to_string(x.scenes) + "\n";
-    write_file_atomic(opt.out_dir + "/validation.csv", csv);
+    write_file_atomic(opt.out_dir + "/" + run_folder::kValidation, csv);
   };
   std::optional<torchutil::BatchStatSumScope> sync_bn;
   if (tcfg.sync_batchnorm && dist->active()) {
@@ -283,11 +241,10 @@ TrainRunResult run_training(const TrainRunOptions& opt) {
   res.samples_per_s = lr.samples_per_s;
   res.last_epoch_losses = lr.last_epoch_means;
   if (dist->is_main()) {
-    res.final_weights = opt.out_dir + "/checkpoints/final.safetensors";
+    res.final_weights = opt.out_dir + "/" + run_folder::kFinalWeights;
     model::save_weights(res.final_weights, *m, mcfg,
                         {{"seed", std::to_string(tcfg.seed)}, {"epochs", std::to_string(res.epochs)},
                          {"git_revision", git_revision()}, {"train_config", tcfg.to_yaml()}});
-    plot_run_curves(opt.out_dir);
     if (train_ds.cache_builds() + train_ds.cache_hits() > 0 && !tcfg.data.feature_cache.empty())
       log_info("feature cache " + tcfg.data.feature_cache + "/" + train_ds.fingerprint() + ": " +
                std::to_string(train_ds.cache_hits()) + " hits, " + std::to_string(train_ds.cache_builds()) + " built");

@@ -27,7 +27,7 @@ struct PredictOptions {
 std::map<std::string, std::vector<geom::Pose2>> predict_dataset(model::DrivingModel m, const data::SceneDataset& ds,
                                                                 const PredictOptions& opt);
 
-// The FeatureSpec a model preset needs (camera size from the config, BEV size, agents, poses).
+// The FeatureSpec a model preset needs (= model::feature_spec_for, model/feature_spec.h).
 data::FeatureSpec feature_spec_for(const model::ModelConfig& cfg);
 
 }  // namespace prix::infer

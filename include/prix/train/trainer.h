@@ -1,17 +1,32 @@
 // `prix train` as a library call (the demo runs it in-process): model + recipe + world dataset
-// -> a run folder with effective configs, metrics.csv, loss curves, validation PDMS,
-// checkpoints (train/loop.h), resumable bit-exactly on CPU.
+// -> a run folder (train/run_folder.h: effective configs, metrics.csv, validation scores from the
+// caller's hook, checkpoints; train/loop.h), resumable bit-exactly on CPU. It only trains: scoring
+// (the validation hook) and pictures (the loss curves) are the caller's.
 #pragma once
 #include <map>
 #include <optional>
 #include <string>
 #include <vector>
 
-#include "prix/eval/scorer.h"
-#include "prix/train/dist_env.h"
+#include <functional>
+
+#include "prix/data/loader.h"
+#include "prix/model/driving_model.h"
 #include "prix/scene/source.h"
+#include "prix/train/dist_env.h"
 
 namespace prix::train {
+
+struct ValidationScore {
+  int epoch = 0;
+  double pdms = 0;  // 0..1
+  std::map<std::string, double> sub;  // NC, DAC, TTC, EP, C means (eval::metric_names of v1.1 but DDC)
+  int scenes = 0, invalid = 0;
+};
+// Scores the model on the validation split at the end of an epoch (rank 0 only). The trainer only
+// trains: how a model is scored (NAVSIM PDMS through the agent interface) is the caller's, e.g.
+// app::pdms_validation (apps/prix/common.h). Unset: no validation.
+using ValidationHook = std::function<ValidationScore(model::DrivingModel& model, const data::SceneDataset& val, int epoch)>;
 
 struct TrainRunOptions {
   std::string model_config;  // YAML path
@@ -31,17 +46,12 @@ struct TrainRunOptions {
   bool force = false;
   // Distributed rendezvous timeout (WORLD_SIZE > 1): how long ranks wait for each other at start.
   double dist_timeout_s = 300;
+  ValidationHook validate;  // see above; unset = no validation even when the recipe asks for it
   // Rank and group of this process; unset = from the environment (torchrun's variables). Set by
   // run_training_local (train/local_ranks.h) for the rank it runs in-process.
   std::optional<DistEnv> dist;
 };
 
-struct ValidationScore {
-  int epoch = 0;
-  double pdms = 0;  // 0..1
-  std::map<std::string, double> sub;  // NC, DAC, TTC, EP, C means
-  int scenes = 0, invalid = 0;
-};
 
 struct TrainRunResult {
   std::string final_weights;  // run/checkpoints/final.safetensors
@@ -54,12 +64,5 @@ struct TrainRunResult {
 };
 
 TrainRunResult run_training(const TrainRunOptions& opt);
-
-// PDMS (NAVSIM v1.1) of token -> trajectory on scenes of a source.
-ValidationScore score_split(const scene::SceneSource& source, const std::vector<std::string>& tokens,
-                            const std::map<std::string, std::vector<geom::Pose2>>& traj, int threads, bool progress);
-
-// Loss curves of a run folder's metrics.csv -> run/loss_curves.png (+ lr.png).
-void plot_run_curves(const std::string& run_dir);
 
 }  // namespace prix::train
