@@ -18,6 +18,7 @@
 #include "prix/core/atomic_file.h"
 #include "prix/core/error.h"
 #include "prix/core/hash.h"
+#include "prix/train/run_folder.h"
 #include "prix/core/image_io.h"
 #include "prix/geom/se2.h"
 #include "prix/viz/curves.h"
@@ -595,7 +596,7 @@ std::string json_for_script(const std::string& dumped) {
 
 std::vector<Chart> training_charts(const std::string& run_dir, const std::string& run_name) {
   std::vector<Chart> out;
-  const std::string m = run_dir + "/metrics.csv", v = run_dir + "/validation.csv";
+  const std::string m = run_dir + "/" + train::run_folder::kMetrics, v = run_dir + "/" + train::run_folder::kValidation;
   auto convert = [](const std::vector<viz::Series>& s, double scale) {
     std::vector<ChartSeries> o;
     for (auto& x : s) {

@@ -17,11 +17,12 @@
 #include "prix/core/progress.h"
 #include "prix/torchutil/sample_rng.h"
 #include "prix/train/checkpoint.h"
+#include "prix/train/run_folder.h"
 
 namespace prix::train {
 namespace {
 
-std::string ckpt_dir(const std::string& run) { return run + "/checkpoints"; }
+std::string ckpt_dir(const std::string& run) { return run + "/" + run_folder::kCheckpoints; }
 
 std::string fmt(double v) {
   char b[64];
@@ -82,7 +83,7 @@ LoopResult train_loop(torch::nn::Module& model, TrainOptimizer& opt, Distributed
   if (o.run_dir.empty()) throw Error("train_loop: no run folder");
   const bool main = dist.is_main();
   LoopResult res;
-  const std::string metrics = o.run_dir + "/metrics.csv";
+  const std::string metrics = o.run_dir + "/" + run_folder::kMetrics;
 
   int start_epoch = 0;
   int64_t skip = 0;
