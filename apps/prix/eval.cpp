@@ -386,6 +386,121 @@ int eval_data_agents(Opts& o, const RunOptions& opt, SubmissionFormat sub_format
   return rc;
 }
 
+// --compare R1 R2: two finished runs side by side (eval/compare.h).
+int eval_compare(const Opts& o) {
+  if (!o.cases.empty() || !o.data.empty() || !o.agent.empty())
+    throw Error("--compare R1 R2 reads two finished runs: it takes no --data, --cases or --agent");
+  const RunComparison c = compare_runs(o.compare[0], o.compare[1]);
+  write_comparison(o.out, c);
+  std::printf("%s-> %s/compare.md, compare.json\n", comparison_table(c).c_str(), o.out.c_str());
+  return 0;
+}
+
+// The options checked before any work: the scoring rules (metric, traffic, two-stage), the
+// submission's, the agents'. Returns the scorer's options and the submission format.
+RunOptions checked_run_options(Opts& o, SubmissionFormat& sub_format) {
+  if (o.cases.empty() == o.data.empty()) throw Error("give exactly one of --cases DIR or --data DIR (or --compare R1 R2)");
+  if (!o.metric.empty() && o.metric != "pdms" && o.metric != "epdms" && o.metric != "nuscenes")
+    throw Error("unknown --metric '" + o.metric + "': use pdms, epdms or nuscenes");
+  RunOptions opt;
+  if (o.threads == 0) o.threads = 1;
+  opt.threads = o.threads;
+  opt.progress = !o.no_progress;
+  opt.worst_pngs = o.worst;
+  opt.bench_repeats = o.bench;
+  opt.version = o.metric == "epdms" ? ScorerVersion::V2_2 : ScorerVersion::V1_1;
+  if (o.two_stage && (o.data.empty() || o.metric != "epdms"))
+    throw Error("--two-stage is NAVSIM v2.2's EPDMS aggregation: it needs --data and --metric epdms");
+  if (o.traffic.empty()) o.traffic = o.two_stage ? "reactive" : "non-reactive";  // NAVSIM's defaults
+  if (o.traffic != "non-reactive" && o.traffic != "reactive")
+    throw Error("unknown --traffic '" + o.traffic + "': use non-reactive or reactive");
+  if (o.traffic == "reactive" && opt.version != ScorerVersion::V2_2)
+    throw Error("--traffic reactive needs --metric epdms (NAVSIM v1.1 PDMS replays the log)");
+  opt.traffic = o.traffic == "reactive" ? Traffic::Reactive : Traffic::NonReactive;
+  sub_format = opt.version == ScorerVersion::V2_2 ? SubmissionFormat::NavsimV2 : SubmissionFormat::NavsimV1;
+  if (!o.submission_format.empty()) sub_format = parse_submission_format(o.submission_format);
+  if (!o.submission.empty()) {
+    if (o.data.empty() || o.metric == "nuscenes")
+      throw Error("--submission writes NAVSIM's leaderboard file: it needs --data and --metric pdms or epdms");
+    if (o.agent.empty() || o.agent == "case") throw Error("--submission needs --agent");
+    NavsimSubmission probe;  // bad metadata (not UTF-8) fails here, before any work
+    probe.meta = o.meta;
+    navsim_submission_pickle(probe);
+    std::vector<std::string> unset;
+    for (auto& [name, v] : {std::pair<const char*, const std::string*>{"--team-name", &o.meta.team_name},
+                            {"--authors", &o.meta.authors}, {"--email", &o.meta.email},
+                            {"--institution", &o.meta.institution}, {"--country", &o.meta.country}})
+      if (v->empty()) unset.push_back(name);
+    if (!unset.empty()) {
+      std::string l;
+      for (auto& u : unset) l += (l.empty() ? "" : ", ") + u;
+      std::fprintf(stderr, "prix eval: submission: %s not set (empty in the file; the leaderboard asks for them)\n", l.c_str());
+    }
+  } else if (!o.submission_format.empty()) {
+    throw Error("--submission-format needs --submission FILE");
+  }
+  if (o.denoising_steps_opt->count() > 0 &&
+      std::none_of(o.agents.begin(), o.agents.end(), [](const std::string& a) { return is_checkpoint_spec(a); }))
+    throw Error("--denoising-steps applies to a trained model: it needs --agent checkpoint:WEIGHTS");
+  return opt;
+}
+
+// --cases DIR: golden scoring cases (navsim-case/1 and nuscenes-plan-case/1), each with the
+// trajectory it carries or the --agent's.
+int eval_cases(const Opts& o, const RunOptions& opt, std::chrono::steady_clock::time_point t0) {
+  std::vector<std::string> files;
+  if (fs::is_directory(o.cases)) {
+    for (auto& e : fs::directory_iterator(o.cases)) {
+      auto ext = e.path().extension().string();
+      if (e.is_regular_file() && (ext == ".json" || ext == ".jsonl") && !case_file_format(e.path().string()).empty())
+        files.push_back(e.path().string());
+    }
+    std::sort(files.begin(), files.end());
+  } else if (fs::exists(o.cases)) {
+    files.push_back(o.cases);
+  }
+  if (files.empty()) throw Error(o.cases + ": no case files (navsim-case/1 or nuscenes-plan-case/1 JSON)");
+  std::vector<NavsimCase> nav;
+  std::vector<NuscCase> nus;
+  for (auto& f : files) {
+    std::string fmt = case_file_format(f);
+    if (fmt == "navsim-case/1")
+      for (auto& c : read_navsim_cases(f)) nav.push_back(std::move(c));
+    else if (fmt == "nuscenes-plan-case/1")
+      for (auto& c : read_nuscenes_cases(f)) nus.push_back(std::move(c));
+    else  // a file named on the command line that is not a case file (a folder skips such files)
+      throw FileError(f, "not a navsim-case/1 or nuscenes-plan-case/1 file (its first object has no known \"format\")");
+  }
+  if (!nus.empty() && (o.metric.empty() || o.metric == "nuscenes")) {
+    write_nuscenes_report(nav.empty() ? o.out : o.out + "/nuscenes", nus);
+    std::printf("nuscenes: %zu cases -> %s\n", nus.size(), (nav.empty() ? o.out : o.out + "/nuscenes").c_str());
+  }
+  if (!nav.empty() && o.metric != "nuscenes") {
+    const AgentPtr planner = make_agent(o, true);
+    const AgentFn agent = scoring_function(planner);
+    auto res = score_scenes(nav.size(), [&](size_t i) { return nav[i].scene; }, agent, opt);
+    double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    write_navsim_report(o.out, res, opt, {{"cases", o.cases}, {"agent", o.agent.empty() ? "case" : o.agent}}, wall);
+    std::vector<report::SceneInfo> info;
+    for (auto& c : nav) info.push_back({c.scene.scenario, c.scene.weather});
+    write_report(o, res, planner->name(), agent, opt.version,
+                 {{"dataset", "golden cases " + o.cases}, {"agent", o.agent.empty() ? "case" : o.agent},
+                  {"seed", std::to_string(o.report.seed) + " (picture sample)"}},
+                 info, [&](size_t i) { return nav[i].scene; });
+    double s = 0;
+    int n = 0;
+    for (auto& r : res)
+      if (r.valid) s += r.row.score, ++n;
+    const char* metric = opt.version == ScorerVersion::V2_2 ? "epdms" : "pdms";
+    if (n)
+      std::printf("%s: %d/%zu valid cases, mean score %.6f -> %s\n", metric, n, res.size(), s / n, o.out.c_str());
+    else
+      std::printf("%s: 0/%zu valid cases, mean score n/a (no valid case) -> %s\n", metric, res.size(), o.out.c_str());
+    return report_invalid(res, o.allow_invalid);
+  }
+  return 0;
+}
+
 prix::app::Verb v("eval", "score agents with PDMS / EPDMS / nuScenes", [](CLI::App& sub) {
   auto o = std::make_shared<Opts>();
   sub.add_option("--cases", o->cases, "folder (or file) of golden cases: navsim-case/1 or nuscenes-plan-case/1");
@@ -446,111 +561,11 @@ prix::app::Verb v("eval", "score agents with PDMS / EPDMS / nuScenes", [](CLI::A
     if (o->agents.size() == 1) o->agent = o->agents[0];
     if (o->agents.size() > 1 && o->data.empty()) throw Error("several --agent need --data (one split, every agent on it)");
     if (o->agents.size() > 1 && o->metric == "nuscenes") throw Error("--metric nuscenes scores one --agent at a time");
-    if (!o->compare.empty()) {
-      if (!o->cases.empty() || !o->data.empty() || !o->agent.empty())
-        throw Error("--compare R1 R2 reads two finished runs: it takes no --data, --cases or --agent");
-      const RunComparison c = compare_runs(o->compare[0], o->compare[1]);
-      write_comparison(o->out, c);
-      std::printf("%s-> %s/compare.md, compare.json\n", comparison_table(c).c_str(), o->out.c_str());
-      return 0;
-    }
-    if (o->cases.empty() == o->data.empty()) throw Error("give exactly one of --cases DIR or --data DIR (or --compare R1 R2)");
-    if (!o->metric.empty() && o->metric != "pdms" && o->metric != "epdms" && o->metric != "nuscenes")
-      throw Error("unknown --metric '" + o->metric + "': use pdms, epdms or nuscenes");
-    RunOptions opt;
-    if (o->threads == 0) o->threads = 1;
-    opt.threads = o->threads;
-    opt.progress = !o->no_progress;
-    opt.worst_pngs = o->worst;
-    opt.bench_repeats = o->bench;
-    opt.version = o->metric == "epdms" ? ScorerVersion::V2_2 : ScorerVersion::V1_1;
-    if (o->two_stage && (o->data.empty() || o->metric != "epdms"))
-      throw Error("--two-stage is NAVSIM v2.2's EPDMS aggregation: it needs --data and --metric epdms");
-    if (o->traffic.empty()) o->traffic = o->two_stage ? "reactive" : "non-reactive";  // NAVSIM's defaults
-    if (o->traffic != "non-reactive" && o->traffic != "reactive")
-      throw Error("unknown --traffic '" + o->traffic + "': use non-reactive or reactive");
-    if (o->traffic == "reactive" && opt.version != ScorerVersion::V2_2)
-      throw Error("--traffic reactive needs --metric epdms (NAVSIM v1.1 PDMS replays the log)");
-    opt.traffic = o->traffic == "reactive" ? Traffic::Reactive : Traffic::NonReactive;
-    SubmissionFormat sub_format = opt.version == ScorerVersion::V2_2 ? SubmissionFormat::NavsimV2 : SubmissionFormat::NavsimV1;
-    if (!o->submission_format.empty()) sub_format = parse_submission_format(o->submission_format);
-    if (!o->submission.empty()) {
-      if (o->data.empty() || o->metric == "nuscenes")
-        throw Error("--submission writes NAVSIM's leaderboard file: it needs --data and --metric pdms or epdms");
-      if (o->agent.empty() || o->agent == "case") throw Error("--submission needs --agent");
-      NavsimSubmission probe;  // bad metadata (not UTF-8) fails here, before any work
-      probe.meta = o->meta;
-      navsim_submission_pickle(probe);
-      std::vector<std::string> unset;
-      for (auto& [name, v] : {std::pair<const char*, const std::string*>{"--team-name", &o->meta.team_name},
-                              {"--authors", &o->meta.authors}, {"--email", &o->meta.email},
-                              {"--institution", &o->meta.institution}, {"--country", &o->meta.country}})
-        if (v->empty()) unset.push_back(name);
-      if (!unset.empty()) {
-        std::string l;
-        for (auto& u : unset) l += (l.empty() ? "" : ", ") + u;
-        std::fprintf(stderr, "prix eval: submission: %s not set (empty in the file; the leaderboard asks for them)\n", l.c_str());
-      }
-    } else if (!o->submission_format.empty()) {
-      throw Error("--submission-format needs --submission FILE");
-    }
-    if (o->denoising_steps_opt->count() > 0 &&
-        std::none_of(o->agents.begin(), o->agents.end(), [](const std::string& a) { return is_checkpoint_spec(a); }))
-      throw Error("--denoising-steps applies to a trained model: it needs --agent checkpoint:WEIGHTS");
-    auto t0 = std::chrono::steady_clock::now();
-    if (!o->cases.empty()) {
-      std::vector<std::string> files;
-      if (fs::is_directory(o->cases)) {
-        for (auto& e : fs::directory_iterator(o->cases)) {
-          auto ext = e.path().extension().string();
-          if (e.is_regular_file() && (ext == ".json" || ext == ".jsonl") && !case_file_format(e.path().string()).empty())
-            files.push_back(e.path().string());
-        }
-        std::sort(files.begin(), files.end());
-      } else if (fs::exists(o->cases)) {
-        files.push_back(o->cases);
-      }
-      if (files.empty()) throw Error(o->cases + ": no case files (navsim-case/1 or nuscenes-plan-case/1 JSON)");
-      std::vector<NavsimCase> nav;
-      std::vector<NuscCase> nus;
-      for (auto& f : files) {
-        std::string fmt = case_file_format(f);
-        if (fmt == "navsim-case/1")
-          for (auto& c : read_navsim_cases(f)) nav.push_back(std::move(c));
-        else if (fmt == "nuscenes-plan-case/1")
-          for (auto& c : read_nuscenes_cases(f)) nus.push_back(std::move(c));
-        else  // a file named on the command line that is not a case file (a folder skips such files)
-          throw FileError(f, "not a navsim-case/1 or nuscenes-plan-case/1 file (its first object has no known \"format\")");
-      }
-      if (!nus.empty() && (o->metric.empty() || o->metric == "nuscenes")) {
-        write_nuscenes_report(nav.empty() ? o->out : o->out + "/nuscenes", nus);
-        std::printf("nuscenes: %zu cases -> %s\n", nus.size(), (nav.empty() ? o->out : o->out + "/nuscenes").c_str());
-      }
-      if (!nav.empty() && o->metric != "nuscenes") {
-        const AgentPtr planner = make_agent(*o, true);
-        const AgentFn agent = scoring_function(planner);
-        auto res = score_scenes(nav.size(), [&](size_t i) { return nav[i].scene; }, agent, opt);
-        double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-        write_navsim_report(o->out, res, opt, {{"cases", o->cases}, {"agent", o->agent.empty() ? "case" : o->agent}}, wall);
-        std::vector<report::SceneInfo> info;
-        for (auto& c : nav) info.push_back({c.scene.scenario, c.scene.weather});
-        write_report(*o, res, planner->name(), agent, opt.version,
-                     {{"dataset", "golden cases " + o->cases}, {"agent", o->agent.empty() ? "case" : o->agent},
-                      {"seed", std::to_string(o->report.seed) + " (picture sample)"}},
-                     info, [&](size_t i) { return nav[i].scene; });
-        double s = 0;
-        int n = 0;
-        for (auto& r : res)
-          if (r.valid) s += r.row.score, ++n;
-        const char* metric = opt.version == ScorerVersion::V2_2 ? "epdms" : "pdms";
-        if (n)
-          std::printf("%s: %d/%zu valid cases, mean score %.6f -> %s\n", metric, n, res.size(), s / n, o->out.c_str());
-        else
-          std::printf("%s: 0/%zu valid cases, mean score n/a (no valid case) -> %s\n", metric, res.size(), o->out.c_str());
-        return report_invalid(res, o->allow_invalid);
-      }
-      return 0;
-    }
+    if (!o->compare.empty()) return eval_compare(*o);
+    SubmissionFormat sub_format = SubmissionFormat::NavsimV1;
+    const RunOptions opt = checked_run_options(*o, sub_format);
+    const auto t0 = std::chrono::steady_clock::now();
+    if (!o->cases.empty()) return eval_cases(*o, opt, t0);
     if (o->metric == "nuscenes") return eval_nuscenes_data(*o);
     if (o->agents.size() <= 1) return eval_data(*o, opt, sub_format, t0, nullptr);
     return eval_data_agents(*o, opt, sub_format, t0);
