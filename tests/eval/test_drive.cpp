@@ -2,10 +2,14 @@
 // run; the same drive gives the same bytes; an interrupted run resumed gives the uninterrupted
 // run's outputs.
 #include <gtest/gtest.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
 #include <cmath>
 #include <filesystem>
 #include <limits>
+#include <cstdlib>
 #include <stdexcept>
 
 #include "../common/scratch.h"
@@ -13,6 +17,7 @@
 #include "prix/core/error.h"
 #include "prix/eval/drive_runner.h"
 #include "prix/eval/runner.h"
+#include "prix/world/dataset.h"
 
 namespace {
 using namespace prix;
@@ -126,4 +131,50 @@ TEST(Drive, OptionsAreChecked) {
   EXPECT_EQ(drive_agent_folder("../checkpoint a/b"), "_._checkpoint_a_b");  // no "/", no leading dot
 }
 
+}  // namespace
+
+namespace {
+// `prix drive` killed with SIGKILL mid-run and resumed gives the uninterrupted run's bytes.
+TEST(DriveCli, KillNineAndResumeEqualsAnUninterruptedRun) {
+  namespace fs = std::filesystem;
+  const std::string w = test_support::scratch_path("drive_kill_world");
+  fs::remove_all(w);
+  {
+    world::WorldConfig cfg;
+    cfg.render = false;
+    world::DatasetOptions d;
+    d.out = w, d.scenes = 40, d.seed = 9, d.progress = false;
+    world::generate_dataset(cfg, d);
+  }
+  const std::string full = test_support::scratch_path("drive_kill_full"), cut = test_support::scratch_path("drive_kill_cut");
+  fs::remove_all(full), fs::remove_all(cut);
+  const std::string base = std::string(PRIX_BINARY) + " drive --data world:" + w +
+                           " --split train --agent pdm-closed --duration-s 6 --replays 0 --no-progress --threads 1 --out ";
+  ASSERT_EQ(std::system((base + full + " > /dev/null 2>&1").c_str()), 0);
+  // The same run, killed (SIGKILL, no cleanup) once a few routes are on disk.
+  const pid_t pid = fork();
+  ASSERT_GE(pid, 0);
+  if (pid == 0) {
+    execl("/bin/sh", "sh", "-c", ("exec " + base + cut + " > /dev/null 2>&1").c_str(), static_cast<char*>(nullptr));
+    _exit(127);
+  }
+  const std::string routes = cut + "/routes/pdm-closed";
+  for (int i = 0; i < 600; ++i) {
+    size_t n = 0;
+    if (fs::exists(routes))
+      for (auto& e : fs::directory_iterator(routes)) n += e.path().extension() == ".json";
+    if (n >= 3) break;
+    usleep(50 * 1000);
+  }
+  kill(pid, SIGKILL);
+  int st = 0;
+  waitpid(pid, &st, 0);
+  ASSERT_TRUE(WIFSIGNALED(st)) << "the run finished before it could be killed";
+  EXPECT_FALSE(fs::exists(cut + "/routes.csv"));  // nothing looks complete
+  // A second run without --resume refuses to mix with the first's routes; with it, it finishes them.
+  EXPECT_NE(std::system((base + cut + " > /dev/null 2>&1").c_str()), 0);
+  ASSERT_EQ(std::system((base + cut + " --resume > /dev/null 2>&1").c_str()), 0);
+  for (const char* f : {"routes.csv", "infractions.csv"}) EXPECT_EQ(read_file(full + "/" + f), read_file(cut + "/" + f)) << f;
+  fs::remove_all(full), fs::remove_all(cut), fs::remove_all(w);
+}
 }  // namespace
