@@ -9,6 +9,7 @@
 #include <sstream>
 
 #include "common.h"
+#include "prix/data/status_layout.h"
 #include "prix/scene/front_rig.h"
 #include "prix/core/atomic_file.h"
 #include "prix/core/error.h"
@@ -127,18 +128,19 @@ prix::app::Verb v("plan", prix::app::tensor_verb_help("plan"), [](CLI::App& sub)
       const data::SceneFeatures f = data::build_features(s, spec);
       cam = f.camera.unsqueeze(0);
       status = f.status.unsqueeze(0);
+      namespace sl = data::status_layout;
       int cmd = 0;
-      for (int i = 1; i < 4; ++i)
-        if (status[0][i].item<float>() > status[0][cmd].item<float>()) cmd = i;
-      sts = {{double(cmd), status[0][4].item<double>(), status[0][5].item<double>(), status[0][6].item<double>(),
-              status[0][7].item<double>()}};
+      for (int i = 1; i < sl::kCommands; ++i)
+        if (status[0][sl::kCommand + i].item<float>() > status[0][sl::kCommand + cmd].item<float>()) cmd = i;
+      sts = {{double(cmd), status[0][sl::kVx].item<double>(), status[0][sl::kVy].item<double>(), status[0][sl::kAx].item<double>(),
+              status[0][sl::kAy].item<double>()}};
     } else {  // no ego states here: only the camera builder applies
       const int64_t B = (int64_t)sts.size();
       cam = torch::from_blob(data::camera_feature(s, spec).data(), {1, 3, cfg.image_h, cfg.image_w}).clone().expand({B, -1, -1, -1}).contiguous();
-      status = torch::zeros({B, 8});
+      status = torch::zeros({B, data::status_layout::kSize});
       for (int64_t b = 0; b < B; ++b) {
-        status[b][(int)sts[b][0]] = 1.0;
-        for (int i = 0; i < 4; ++i) status[b][4 + i] = sts[b][1 + i];
+        auto f = data::status_layout::make((int)sts[b][0], sts[b][1], sts[b][2], sts[b][3], sts[b][4]);
+        status[b] = torch::from_blob(f.data(), {data::status_layout::kSize}, torch::kFloat32).clone();
       }
     }
     for (auto& w : infer::status_warnings(status)) log_warn("plan: " + w);

@@ -1,5 +1,7 @@
 #include "prix/data/features.h"
 
+#include "prix/data/status_layout.h"
+
 #include <algorithm>
 #include <cmath>
 #include <opencv2/core.hpp>
@@ -93,11 +95,8 @@ std::vector<float> camera_feature(const scene::Scene& s, const FeatureSpec& spec
 }
 
 std::array<float, 8> status_feature(const scene::Scene& s) {
-  std::array<float, 8> f{};
-  f[(int)s.command] = 1.0f;
   const auto& e = s.current();
-  f[4] = (float)e.vx, f[5] = (float)e.vy, f[6] = (float)e.ax, f[7] = (float)e.ay;
-  return f;
+  return status_layout::make((int)s.command, e.vx, e.vy, e.ax, e.ay);
 }
 
 std::vector<float> trajectory_target(const scene::Scene& s, int num_poses) {

@@ -1,5 +1,7 @@
 #include "prix/data/mirror.h"
 
+#include "prix/data/status_layout.h"
+
 #include <torch/torch.h>
 
 #include "prix/core/error.h"
@@ -28,7 +30,10 @@ void mirror_samples(Batch& b, const torch::Tensor& flip) {
   if (!flip.any().item<bool>()) return;
   if (b.camera.defined() && b.camera.size(-1) > 1) b.camera = where_flip(flip, b.camera.flip({-1}), b.camera);
   // Status: command one-hot (left, straight, right, unknown) left <-> right; v_y, a_y negated.
-  auto st = negate_last(b.status.index_select(1, torch::tensor({2, 1, 0, 3, 4, 5, 6, 7}, torch::kLong).to(b.status.device())), {5, 7});
+  namespace sl = status_layout;
+  const std::vector<int64_t> order(std::begin(sl::kMirrorOrder), std::end(sl::kMirrorOrder));
+  auto st = negate_last(b.status.index_select(1, torch::tensor(order, torch::kLong).to(b.status.device())),
+                        {sl::kMirrorNegated[0], sl::kMirrorNegated[1]});
   b.status = where_flip(flip, st, b.status);
   auto& t = b.targets;
   if (t.trajectory.defined()) t.trajectory = where_flip(flip, negate_last(t.trajectory, {1, 2}), t.trajectory);

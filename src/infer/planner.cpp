@@ -1,5 +1,7 @@
 #include "prix/infer/planner.h"
 
+#include "prix/data/status_layout.h"
+
 #include <cmath>
 #include <cstdio>
 
@@ -120,9 +122,10 @@ std::vector<std::string> status_warnings(const torch::Tensor& status) {
   const auto st = status.to(torch::kCPU).to(torch::kDouble).contiguous();
   for (int64_t b = 0; b < st.size(0); ++b) {
     const double* v = st.data_ptr<double>() + b * st.size(1);
-    const double speed = std::hypot(v[4], v[5]), accel = std::hypot(v[6], v[7]);
+    namespace sl = data::status_layout;
+    const double speed = std::hypot(v[sl::kVx], v[sl::kVy]), accel = std::hypot(v[sl::kAx], v[sl::kAy]);
     double ones = 0, sum = 0;
-    for (int i = 0; i < 4; ++i) ones += v[i] == 1.0, sum += v[i];
+    for (int i = sl::kCommand; i < sl::kCommand + sl::kCommands; ++i) ones += v[i] == 1.0, sum += v[i];
     const std::string who = "status of sample " + std::to_string(b) + ": ";
     if (!(speed <= 60)) out.push_back(who + "velocity " + std::to_string(speed) + " m/s is far outside any training data");
     if (!(accel <= 20)) out.push_back(who + "acceleration " + std::to_string(accel) + " m/s^2 is far outside any training data");
