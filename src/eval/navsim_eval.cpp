@@ -61,18 +61,9 @@ std::vector<SimState> past_states(const scene::Scene& sc) {
   std::vector<TimedPose> knots;
   std::vector<double> hs;
   for (int i = sc.current_index - n_hist; i <= sc.current_index; ++i) {
-    SimState s = initial_sim_state(sc.ego[i]);
-    TimedPose k;
-    k.time_us = sc.ego[i].time_us;
-    k.x = s.x;
-    k.y = s.y;
-    k.heading = s.heading;
-    k.vx = s.vx;
-    k.vy = s.vy;
-    k.ax = s.ax;
-    k.ay = s.ay;
+    const TimedPose k = knot_from_ego(sc.ego[i]);
     knots.push_back(k);
-    hs.push_back(s.heading);
+    hs.push_back(k.heading);
   }
   np_unwrap(hs);
   int64_t t0 = knots.front().time_us, t1 = knots.back().time_us;

@@ -208,6 +208,8 @@ std::vector<TimedPose> sample_knots(const std::vector<TimedPose>& knots, int64_t
   return out;
 }
 
+}  // namespace
+
 TimedPose knot_from_ego(const scene::EgoState& ego) {
   SimState s = initial_sim_state(ego);
   TimedPose k;
@@ -221,7 +223,6 @@ TimedPose knot_from_ego(const scene::EgoState& ego) {
   k.ay = s.ay;
   return k;
 }
-}  // namespace
 
 std::vector<TimedPose> reference_from_local(const scene::EgoState& ego, const std::vector<geom::Pose2>& poses,
                                             double interval_s, double horizon_s) {

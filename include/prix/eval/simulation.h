@@ -37,6 +37,9 @@ struct TimedPose {
   double x = 0, y = 0, heading = 0;
   double vx = 0, vy = 0, ax = 0, ay = 0;  // interpolated but unused downstream
 };
+// A logged ego state as a knot: its pose and motion as initial_sim_state caches them (float32
+// velocity / acceleration), at its time.
+TimedPose knot_from_ego(const scene::EgoState& ego);
 
 // Agent trajectory (ego frame at t=0, poses at interval_s, 2*interval_s, ...) -> the 41 reference
 // states at 10 Hz (global), exactly as pdm_score.py builds them. Throws on non-finite poses.
