@@ -114,7 +114,7 @@ set_target_properties(prix_data PROPERTIES SOURCES "${_data_src}")
 prix_area(model DEPS prix_torchutil prix_io)
 prix_area(eval DEPS prix_scene prix_world prix_io opencv_core opencv_imgproc)
 target_link_libraries(prix_eval PRIVATE OpenSSL::Crypto)
-prix_area(viz DEPS prix_scene opencv_core opencv_imgproc)
+prix_area(viz DEPS prix_scene prix_data_core opencv_core opencv_imgproc)
 # The HTML report (torch-free): its page template is compiled in from src/report/assets.
 prix_area(report DEPS prix_eval prix_viz GIF::GIF)
 set(PRIX_REPORT_ASSETS ${PROJECT_SOURCE_DIR}/src/report/assets)

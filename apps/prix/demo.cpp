@@ -152,9 +152,7 @@ std::string closed_loop_markdown(const nlohmann::ordered_json& cl) {
 
 // Camera view with trajectories above the BEV picture of the same scene.
 cv::Mat scene_picture(const scene::Scene& s, const std::vector<std::pair<std::string, std::pair<std::vector<geom::Pose2>, cv::Scalar>>>& t) {
-  auto rgb = data::stitched_camera(s, 1024, 256);
-  cv::Mat cam(256, 1024, CV_8UC3, rgb.data()), bgr;
-  cv::cvtColor(cam, bgr, cv::COLOR_RGB2BGR);
+  cv::Mat bgr = viz::stitched_bgr(s, 1024, 256);
   std::vector<viz::BevTrajectory> extra;
   int y = 20;
   for (auto& [name, pc] : t) {
@@ -165,10 +163,7 @@ cv::Mat scene_picture(const scene::Scene& s, const std::vector<std::pair<std::st
   }
   viz::BevStyle st;
   st.width = 1024, st.height = 520;
-  cv::Mat bev = viz::draw_bev(s, st, extra);
-  cv::Mat out;
-  cv::vconcat(bgr, bev, out);
-  return out;
+  return viz::stack_above(bgr, viz::draw_bev(s, st, extra));
 }
 
 // One demo run: its settings, then the stages in order (world -> anchors -> trainings ->

@@ -178,9 +178,7 @@ prix::app::Verb v("plan", prix::app::tensor_verb_help("plan"), [](CLI::App& sub)
     write_file_atomic(o->out, j.dump(2) + "\n");
     std::printf("wrote %s\n", o->out.c_str());
     if (!o->picture.empty()) {
-      auto rgb = data::stitched_camera(s, 1024, 256);
-      cv::Mat img(256, 1024, CV_8UC3, rgb.data()), bgr;
-      cv::cvtColor(img, bgr, cv::COLOR_RGB2BGR);
+      cv::Mat bgr = viz::stitched_bgr(s, 1024, 256);
       viz::draw_trajectory_on_camera(bgr, s.cameras, poses, cv::Scalar(0, 220, 255), 2);
       viz::BevStyle style;
       style.width = 200, style.height = 240, style.px_per_m = 4.0, style.behind_m = 8.0, style.legend = false;

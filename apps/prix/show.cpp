@@ -14,6 +14,7 @@
 #include "prix/data/features.h"
 #include "prix/data/source_spec.h"
 #include "prix/viz/bev.h"
+#include "prix/viz/camera_overlay.h"
 #include "verb.h"
 
 namespace prix::app {
@@ -45,11 +46,7 @@ void show_scene(const std::string& data_spec, const std::string& scene, const st
     // panorama needs a width that splits in six, and 1536 x 144 keeps each 16:9 view whole.
     const bool six = std::none_of(s.cameras.begin(), s.cameras.end(), [](const scene::Camera& c) { return c.name == "cam_f0"; });
     const int w = six ? 1536 : 1024, h = six ? 144 : 256;
-    auto cam = data::stitched_camera(s, w, h);
-    cv::Mat rgb(h, w, CV_8UC3, cam.data()), top;
-    cv::cvtColor(rgb, top, cv::COLOR_RGB2BGR);
-    if (w != out.cols) cv::resize(top, top, cv::Size(out.cols, h * out.cols / w), 0, 0, cv::INTER_AREA);
-    cv::vconcat(top, out, out);
+    out = viz::stack_above(viz::stitched_bgr(s, w, h), out);
   }
   write_file_atomic(picture, ext == ".png" ? encode_png(out.data, out.cols, out.rows, out.channels(), out.step[0], picture)
                                            : encode_jpeg(out.data, out.cols, out.rows, out.channels(), out.step[0], 95, picture));  // imencode's default

@@ -3,6 +3,7 @@
 #include <cmath>
 #include <opencv2/imgproc.hpp>
 
+#include "prix/data/features.h"
 #include "prix/scene/front_rig.h"
 
 namespace prix::viz {
@@ -43,6 +44,20 @@ void draw_trajectory_on_camera(cv::Mat& img, const std::vector<scene::Camera>& r
     if (px && i % 8 == 0 && i > 0) cv::circle(img, *px, thickness + 2, bgr, cv::FILLED, cv::LINE_AA);
     prev = px;
   }
+}
+
+cv::Mat stitched_bgr(const scene::Scene& s, int out_w, int out_h) {
+  auto rgb = data::stitched_camera(s, out_w, out_h);
+  cv::Mat view(out_h, out_w, CV_8UC3, rgb.data()), bgr;
+  cv::cvtColor(view, bgr, cv::COLOR_RGB2BGR);  // a copy: rgb goes out of scope
+  return bgr;
+}
+
+cv::Mat stack_above(const cv::Mat& top, const cv::Mat& bottom) {
+  cv::Mat t = top, out;
+  if (t.cols != bottom.cols) cv::resize(top, t, cv::Size(bottom.cols, top.rows * bottom.cols / top.cols), 0, 0, cv::INTER_AREA);
+  cv::vconcat(t, bottom, out);
+  return out;
 }
 
 }  // namespace prix::viz

@@ -21,3 +21,14 @@ void draw_trajectory_on_camera(cv::Mat& stitched_bgr, const std::vector<scene::C
                                const std::vector<geom::Pose2>& poses, const cv::Scalar& bgr, int thickness = 2);
 
 }  // namespace prix::viz
+
+namespace prix::viz {
+
+// The stitched camera view PRIX sees (data::stitched_camera: l0 | f0 | r0, or nuScenes' six-view
+// panorama) as an out_w x out_h BGR picture: the strip the demo's, `prix show`'s and `prix plan`'s
+// pictures put above (or beside) a BEV.
+cv::Mat stitched_bgr(const scene::Scene& s, int out_w, int out_h);
+// `top` resized to `bottom`'s width (keeping its aspect), stacked above it.
+cv::Mat stack_above(const cv::Mat& top, const cv::Mat& bottom);
+
+}  // namespace prix::viz
