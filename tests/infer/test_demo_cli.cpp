@@ -5,6 +5,7 @@
 // processes.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -21,6 +22,18 @@ std::string slurp(const std::string& p) {
   return std::string(std::istreambuf_iterator<char>(f), {});
 }
 
+// A world too small for the anchors is refused before any work, naming the numbers (issue 35:
+// `--quick --scenes 30` used to fail after generating the world, in k-means).
+TEST(DemoCli, AWorldTooSmallForTheAnchorsIsRefusedUpFront) {
+  const std::string dir = std::string(PRIX_BUILD_DIR) + "/test-demo-small";
+  fs::remove_all(dir);
+  const auto r = run_command(std::string(PRIX_BINARY) + " demo --quick --scenes 30 --out " + dir + " 2>&1");
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.out.find("demo: --scenes 30 gives about"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("fewer than the 20 anchors"), std::string::npos) << r.out;
+  EXPECT_FALSE(fs::exists(dir)) << "nothing is written before the check";
+}
+
 TEST(DemoCli, QuickRunsTheWholeStoryFromAnyDirectory) {
   const std::string dir = std::string(PRIX_BUILD_DIR) + "/test-demo-cli";
   fs::remove_all(dir);
@@ -34,6 +47,23 @@ TEST(DemoCli, QuickRunsTheWholeStoryFromAnyDirectory) {
   const auto j = nlohmann::json::parse(slurp(dir + "/out/summary.json"));
   const int test = j["scenes"]["test"];
   ASSERT_GT(test, 0);
+  // The closed-loop table: the open-loop agents' names plus pdm-closed, each with the drive
+  // summary's keys, over the first test scenes (docs/closed-loop.md), and its run folder.
+  ASSERT_TRUE(j.contains("closed_loop")) << j.dump();
+  const int driven = j["closed_loop_scenes"];
+  EXPECT_EQ(driven, std::min(test, 6));
+  for (const char* a : {"prix-tiny", "ego-status-mlp", "constant-velocity", "pdm-closed"}) {
+    ASSERT_TRUE(j["closed_loop"].contains(a)) << a;
+    const auto& c = j["closed_loop"][a];
+    for (const char* k : {"cls", "driving_score", "success_rate", "efficiency", "comfort", "route_completion", "infractions"})
+      EXPECT_TRUE(c.contains(k)) << a << " " << k;
+    EXPECT_EQ(c["scenes"].get<int>(), driven);
+    EXPECT_GE(c["cls"].get<double>(), 0.0);
+    EXPECT_LE(c["cls"].get<double>(), 100.0);
+  }
+  EXPECT_TRUE(j["closed_loop_margins"].contains("prix-tiny - ego-status-mlp"));
+  for (const char* f : {"drive/summary.json", "drive/routes.csv", "drive/infractions.csv", "drive/report.html"})
+    EXPECT_TRUE(fs::exists(dir + "/out/" + f)) << f;
   // The demo's world holds out half of its scenes for the test (the world's default is 10%): on
   // ~300 test scenes the margin over the blind MLP had a standard error of ~2 points
   // (docs/training.md, "A test split that can tell the margin").
