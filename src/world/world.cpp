@@ -384,6 +384,168 @@ void add_jammed_neighbour_lane(Setup& su, Rng& r, const Road& rd, int ego_lane, 
   }
 }
 
+// What a road scenario kind's set-up reads (the road, the ego's lane and start) and sets (the
+// ego's speed and path, the lane the background traffic must keep clear): one function per kind,
+// called in the generator's fixed order so that a seed draws the same numbers as before.
+struct RoadKind {
+  Setup& su;
+  Rng& r;
+  const RoadScn& rs;
+  const Road& rd;
+  const Path& lane;
+  Path& epath;
+  const int ego_lane;
+  const bool lc_obstacle;
+  const double s_e;
+  double& v_e;
+  int& avoid_lane;
+  double& avoid_from;
+  double& avoid_to;
+};
+
+// A lead car ahead at a headway, braking with probability 0.6.
+void road_car_following(RoadKind& k) {
+  auto& [su, r, rs, rd, lane, epath, ego_lane, lc_obstacle, s_e, v_e, avoid_lane, avoid_from, avoid_to] = k;
+  v_e = rs.limit * r.u(0.5, 0.9);
+  const double vl = std::max(3.0, v_e + r.u(-2.0, 1.5));
+  const double gap = r.u(10, 30) + vl * 0.8;
+  su.actors.push_back(make_ego(epath, s_e, v_e, rs.limit));
+  Actor& lead = add_car(su, r, lane, s_e + kEgo.front_length_m + gap + 2.5, vl, vl * r.u(1.0, 1.15));
+  if (r.p(0.6)) {
+    lead.brake_t = r.u(-1.0, 2.5);
+    lead.brake_decel = r.u(1.5, 3.5);
+    lead.brake_v = r.p(0.4) ? 0.0 : vl * r.u(0.2, 0.6);
+    lead.v0 = lead.brake_v;
+  }
+}
+
+// A stopped queue the ego notices late; sometimes the neighbour lane is jammed too.
+void road_stopped_lead(RoadKind& k) {
+  auto& [su, r, rs, rd, lane, epath, ego_lane, lc_obstacle, s_e, v_e, avoid_lane, avoid_from, avoid_to] = k;
+  // The ego notices the queue at aware_t, D_react metres from it (front to rear), with room to
+  // stop comfortably from the speed it has gained by then.
+  v_e = std::min(rs.limit * r.u(0.5, 0.95), 13.0);
+  const double t_react = aware_time(r);
+  const double D = r.u(10, 30) + reaction_room(v_e, rs.limit, t_react);
+  su.actors.push_back(make_ego(epath, s_e, v_e, rs.limit));
+  su.actors[0].aware_t = t_react;
+  add_stopped_queue(su, r, lane, s_e + kEgo.front_length_m + D);
+  if (rd.fwd.size() > 1 && r.p(0.5))
+    add_jammed_neighbour_lane(su, r, rd, ego_lane, s_e + kEgo.front_length_m + D + r.u(-15, 5));
+}
+
+// A static obstacle in the lane (cones, barriers, a broken-down car, debris), passed by a lane change when the road has two lanes.
+void road_obstacle(RoadKind& k) {
+  auto& [su, r, rs, rd, lane, epath, ego_lane, lc_obstacle, s_e, v_e, avoid_lane, avoid_from, avoid_to] = k;
+  const double D = r.u(55, 80);
+  v_e = std::min(rs.limit * r.u(0.5, 0.9), 12.0);
+  const double s_obs = s_e + kEgo.front_length_m + D;
+  if (lc_obstacle) {
+    const int k2 = ego_lane > 0 ? ego_lane - 1 : ego_lane + 1;
+    Path other = make_path(su.net, {rd.fwd[k2]});
+    const double len = std::max(30.0, 3.5 * v_e);  // peak lateral acceleration ~1.7 m/s^2
+    const double s_lc = s_obs - 14 - len - kEgo.front_length_m;
+    epath = blend_paths(lane, other, s_lc, len);
+    avoid_lane = k2, avoid_from = s_e - 40, avoid_to = s_obs + 60;
+  }
+  su.actors.push_back(make_ego(epath, s_e, v_e, rs.limit));
+  const double kind_o = r.u();
+  Pose2 p = lane.pose(s_obs);
+  auto at = [&](double ds, double lat) {
+    Pose2 q = lane.pose(s_obs + ds);
+    return Pose2{q.x - lat * std::sin(q.heading), q.y + lat * std::cos(q.heading), q.heading};
+  };
+  if (kind_o < 0.35) {  // cone taper
+    const int n = r.i(4, 7);
+    for (int i = 0; i < n; ++i) {
+      const double lat = -1.2 + 2.4 * (ego_lane > 0 ? (double)i / (n - 1) : 1.0 - (double)i / (n - 1));
+      add_static(su, AgentType::TrafficCone, at(i * 2.0, lat), 0.4, 0.4, 0.75);
+    }
+    for (int i = 0; i < 3; ++i) add_static(su, AgentType::TrafficCone, at(n * 2.0 + i * 4.0, 0.0), 0.4, 0.4, 0.75);
+  } else if (kind_o < 0.6) {  // barriers across the lane
+    add_static(su, AgentType::Barrier, at(0, 0.6), 1.0, 0.5, 1.0);
+    add_static(su, AgentType::Barrier, at(0.2, -0.6), 1.0, 0.5, 1.0);
+    if (r.p(0.5)) add_static(su, AgentType::CzoneSign, at(-3.0, 0.0), 0.5, 0.6, 1.6);
+  } else if (kind_o < 0.85) {  // broken-down vehicle
+    Actor tmp;
+    vehicle_dims(r, tmp);
+    add_static(su, AgentType::Vehicle, at(tmp.length / 2 + 0.5, r.u(-0.2, 0.2)), tmp.length, tmp.width, tmp.height);
+    if (r.p(0.5)) add_static(su, AgentType::TrafficCone, at(-3.0, 0.0), 0.4, 0.4, 0.75);
+  } else {  // debris
+    add_static(su, AgentType::GenericObject, at(0.5, r.u(-0.5, 0.5)), r.u(0.8, 1.5), r.u(0.8, 1.5), r.u(0.4, 1.0));
+    add_static(su, AgentType::TrafficCone, at(-2.5, 0.0), 0.4, 0.4, 0.75);
+  }
+  (void)p;
+}
+
+// Pedestrians crossing on a crosswalk ahead.
+void road_pedestrian_crossing(RoadKind& k) {
+  auto& [su, r, rs, rd, lane, epath, ego_lane, lc_obstacle, s_e, v_e, avoid_lane, avoid_from, avoid_to] = k;
+  v_e = std::min(rs.limit * r.u(0.5, 0.85), 11.0);
+  const double t_react = aware_time(r);
+  const double D = r.u(12, 35) + reaction_room(v_e, rs.limit, t_react);
+  su.actors.push_back(make_ego(epath, s_e, v_e, rs.limit));
+  su.actors[0].aware_t = t_react;
+  const Path ref = path_from_line(rd.ref);
+  const double s_cw = geom::project(rd.ref, {lane.pose(s_e + kEgo.front_length_m + D).x, lane.pose(s_e + kEgo.front_length_m + D).y}).s;
+  const double hw = 2.0;
+  geom::Ring cw;
+  for (auto [ds, lat] : std::vector<std::pair<double, double>>{{-hw, -rd.right_w}, {hw, -rd.right_w}, {hw, rd.left_w}, {-hw, rd.left_w}}) {
+    Pose2 q = ref.pose(s_cw + ds);
+    cw.push_back({q.x - lat * std::sin(q.heading), q.y + lat * std::cos(q.heading)});
+  }
+  su.net.map.crosswalks.push_back({su.net.new_id("crosswalk"), cw});
+  const bool from_right = r.p(0.6);
+  const int n = r.i(1, 3);
+  const double t_first = r.u(-1.5, 0.3);
+  for (int i = 0; i < n; ++i) {
+    const double ds = r.u(-1.3, 1.3);
+    Pose2 q = ref.pose(s_cw + ds);
+    const double l0 = -(rd.right_w + 1.2), l1 = rd.left_w + 1.2;
+    Vec2 a{q.x - l0 * std::sin(q.heading), q.y + l0 * std::cos(q.heading)};
+    Vec2 b{q.x - l1 * std::sin(q.heading), q.y + l1 * std::cos(q.heading)};
+    Polyline line = from_right ? Polyline{a, b} : Polyline{b, a};
+    add_ped(su, r, line, r.u(1.0, 1.6), t_first + i * r.u(0.3, 1.2));
+    su.actors.back().hazard = true;
+  }
+}
+
+// Creeping in dense traffic: the traffic ahead stopped or moved off.
+void road_stop_and_go(RoadKind& k) {
+  auto& [su, r, rs, rd, lane, epath, ego_lane, lc_obstacle, s_e, v_e, avoid_lane, avoid_from, avoid_to] = k;
+  // Creeping in dense traffic (1.5-2.7 m/s). Either the traffic ahead has stopped (a queue a few
+  // metres ahead: stop behind it) or it has moved off (its last car 35-60 m ahead: pull away to
+  // the limit). The ego holds its creeping speed until aware_t in both, so the status at t = 0
+  // is drawn the same way for both and only the cameras tell them apart: a blind planner can
+  // only hedge between stopping and going, which costs it either a collision or the progress.
+  // The reaction starts after t = 0 here (not around it as in the other hazard kinds), so that
+  // the acceleration at t = 0 is ~0 for both; stopping is more often kept by the curation
+  // (constant velocity fails it at any creep speed, pulling away only below ~3 m/s), hence 40%.
+  v_e = r.u(1.5, 2.7);
+  const double t_react = r.u(0.0, 0.6);
+  const bool stopped = r.p(0.4);
+  su.actors.push_back(make_ego(epath, s_e, v_e, rs.limit));
+  su.actors[0].aware_t = t_react;
+  su.actors[0].v0_before_aware = v_e;
+  const double s_front = s_e + kEgo.front_length_m;
+  if (stopped) {
+    const double D = r.u(3, 8) + reaction_room(v_e, v_e, t_react);
+    add_stopped_queue(su, r, lane, s_front + D);
+  } else {
+    const double vl = rs.limit * r.u(0.7, 0.95);
+    add_car(su, r, lane, s_front + r.u(35, 60), vl, rs.limit);
+  }
+  if (rd.fwd.size() > 1 && r.p(0.5))  // the neighbour lane is jammed in both
+    add_jammed_neighbour_lane(su, r, rd, ego_lane, s_front + r.u(-5, 15));
+}
+
+// The open road, sometimes a car far ahead.
+void road_lane_follow(RoadKind& k) {
+  auto& [su, r, rs, rd, lane, epath, ego_lane, lc_obstacle, s_e, v_e, avoid_lane, avoid_from, avoid_to] = k;
+  su.actors.push_back(make_ego(epath, s_e, v_e, rs.limit));
+  if (r.p(0.4)) add_car(su, r, lane, s_e + r.u(45, 80), rs.limit * r.u(0.8, 1.0), rs.limit);
+}
+
 void scn_road(Setup& su, Rng& r, const std::string& kind) {
   const bool curvy = kind == "lane_follow" ? r.p(0.75) : (kind == "car_following" ? r.p(0.35) : r.p(0.15));
   const bool lc_obstacle = kind == "obstacle" && r.p(0.75);
@@ -397,126 +559,13 @@ void scn_road(Setup& su, Rng& r, const std::string& kind) {
   int avoid_lane = -1;
   double avoid_from = 0, avoid_to = 0;
   Path epath = lane;
-  if (kind == "car_following") {
-    v_e = rs.limit * r.u(0.5, 0.9);
-    const double vl = std::max(3.0, v_e + r.u(-2.0, 1.5));
-    const double gap = r.u(10, 30) + vl * 0.8;
-    su.actors.push_back(make_ego(epath, s_e, v_e, rs.limit));
-    Actor& lead = add_car(su, r, lane, s_e + kEgo.front_length_m + gap + 2.5, vl, vl * r.u(1.0, 1.15));
-    if (r.p(0.6)) {
-      lead.brake_t = r.u(-1.0, 2.5);
-      lead.brake_decel = r.u(1.5, 3.5);
-      lead.brake_v = r.p(0.4) ? 0.0 : vl * r.u(0.2, 0.6);
-      lead.v0 = lead.brake_v;
-    }
-  } else if (kind == "stopped_lead") {
-    // The ego notices the queue at aware_t, D_react metres from it (front to rear), with room to
-    // stop comfortably from the speed it has gained by then.
-    v_e = std::min(rs.limit * r.u(0.5, 0.95), 13.0);
-    const double t_react = aware_time(r);
-    const double D = r.u(10, 30) + reaction_room(v_e, rs.limit, t_react);
-    su.actors.push_back(make_ego(epath, s_e, v_e, rs.limit));
-    su.actors[0].aware_t = t_react;
-    add_stopped_queue(su, r, lane, s_e + kEgo.front_length_m + D);
-    if (rd.fwd.size() > 1 && r.p(0.5))
-      add_jammed_neighbour_lane(su, r, rd, ego_lane, s_e + kEgo.front_length_m + D + r.u(-15, 5));
-  } else if (kind == "obstacle") {
-    const double D = r.u(55, 80);
-    v_e = std::min(rs.limit * r.u(0.5, 0.9), 12.0);
-    const double s_obs = s_e + kEgo.front_length_m + D;
-    if (lc_obstacle) {
-      const int k2 = ego_lane > 0 ? ego_lane - 1 : ego_lane + 1;
-      Path other = make_path(su.net, {rd.fwd[k2]});
-      const double len = std::max(30.0, 3.5 * v_e);  // peak lateral acceleration ~1.7 m/s^2
-      const double s_lc = s_obs - 14 - len - kEgo.front_length_m;
-      epath = blend_paths(lane, other, s_lc, len);
-      avoid_lane = k2, avoid_from = s_e - 40, avoid_to = s_obs + 60;
-    }
-    su.actors.push_back(make_ego(epath, s_e, v_e, rs.limit));
-    const double kind_o = r.u();
-    Pose2 p = lane.pose(s_obs);
-    auto at = [&](double ds, double lat) {
-      Pose2 q = lane.pose(s_obs + ds);
-      return Pose2{q.x - lat * std::sin(q.heading), q.y + lat * std::cos(q.heading), q.heading};
-    };
-    if (kind_o < 0.35) {  // cone taper
-      const int n = r.i(4, 7);
-      for (int i = 0; i < n; ++i) {
-        const double lat = -1.2 + 2.4 * (ego_lane > 0 ? (double)i / (n - 1) : 1.0 - (double)i / (n - 1));
-        add_static(su, AgentType::TrafficCone, at(i * 2.0, lat), 0.4, 0.4, 0.75);
-      }
-      for (int i = 0; i < 3; ++i) add_static(su, AgentType::TrafficCone, at(n * 2.0 + i * 4.0, 0.0), 0.4, 0.4, 0.75);
-    } else if (kind_o < 0.6) {  // barriers across the lane
-      add_static(su, AgentType::Barrier, at(0, 0.6), 1.0, 0.5, 1.0);
-      add_static(su, AgentType::Barrier, at(0.2, -0.6), 1.0, 0.5, 1.0);
-      if (r.p(0.5)) add_static(su, AgentType::CzoneSign, at(-3.0, 0.0), 0.5, 0.6, 1.6);
-    } else if (kind_o < 0.85) {  // broken-down vehicle
-      Actor tmp;
-      vehicle_dims(r, tmp);
-      add_static(su, AgentType::Vehicle, at(tmp.length / 2 + 0.5, r.u(-0.2, 0.2)), tmp.length, tmp.width, tmp.height);
-      if (r.p(0.5)) add_static(su, AgentType::TrafficCone, at(-3.0, 0.0), 0.4, 0.4, 0.75);
-    } else {  // debris
-      add_static(su, AgentType::GenericObject, at(0.5, r.u(-0.5, 0.5)), r.u(0.8, 1.5), r.u(0.8, 1.5), r.u(0.4, 1.0));
-      add_static(su, AgentType::TrafficCone, at(-2.5, 0.0), 0.4, 0.4, 0.75);
-    }
-    (void)p;
-  } else if (kind == "pedestrian_crossing") {
-    v_e = std::min(rs.limit * r.u(0.5, 0.85), 11.0);
-    const double t_react = aware_time(r);
-    const double D = r.u(12, 35) + reaction_room(v_e, rs.limit, t_react);
-    su.actors.push_back(make_ego(epath, s_e, v_e, rs.limit));
-    su.actors[0].aware_t = t_react;
-    const Path ref = path_from_line(rd.ref);
-    const double s_cw = geom::project(rd.ref, {lane.pose(s_e + kEgo.front_length_m + D).x, lane.pose(s_e + kEgo.front_length_m + D).y}).s;
-    const double hw = 2.0;
-    geom::Ring cw;
-    for (auto [ds, lat] : std::vector<std::pair<double, double>>{{-hw, -rd.right_w}, {hw, -rd.right_w}, {hw, rd.left_w}, {-hw, rd.left_w}}) {
-      Pose2 q = ref.pose(s_cw + ds);
-      cw.push_back({q.x - lat * std::sin(q.heading), q.y + lat * std::cos(q.heading)});
-    }
-    su.net.map.crosswalks.push_back({su.net.new_id("crosswalk"), cw});
-    const bool from_right = r.p(0.6);
-    const int n = r.i(1, 3);
-    const double t_first = r.u(-1.5, 0.3);
-    for (int i = 0; i < n; ++i) {
-      const double ds = r.u(-1.3, 1.3);
-      Pose2 q = ref.pose(s_cw + ds);
-      const double l0 = -(rd.right_w + 1.2), l1 = rd.left_w + 1.2;
-      Vec2 a{q.x - l0 * std::sin(q.heading), q.y + l0 * std::cos(q.heading)};
-      Vec2 b{q.x - l1 * std::sin(q.heading), q.y + l1 * std::cos(q.heading)};
-      Polyline line = from_right ? Polyline{a, b} : Polyline{b, a};
-      add_ped(su, r, line, r.u(1.0, 1.6), t_first + i * r.u(0.3, 1.2));
-      su.actors.back().hazard = true;
-    }
-  } else if (kind == "stop_and_go") {
-    // Creeping in dense traffic (1.5-2.7 m/s). Either the traffic ahead has stopped (a queue a few
-    // metres ahead: stop behind it) or it has moved off (its last car 35-60 m ahead: pull away to
-    // the limit). The ego holds its creeping speed until aware_t in both, so the status at t = 0
-    // is drawn the same way for both and only the cameras tell them apart: a blind planner can
-    // only hedge between stopping and going, which costs it either a collision or the progress.
-    // The reaction starts after t = 0 here (not around it as in the other hazard kinds), so that
-    // the acceleration at t = 0 is ~0 for both; stopping is more often kept by the curation
-    // (constant velocity fails it at any creep speed, pulling away only below ~3 m/s), hence 40%.
-    v_e = r.u(1.5, 2.7);
-    const double t_react = r.u(0.0, 0.6);
-    const bool stopped = r.p(0.4);
-    su.actors.push_back(make_ego(epath, s_e, v_e, rs.limit));
-    su.actors[0].aware_t = t_react;
-    su.actors[0].v0_before_aware = v_e;
-    const double s_front = s_e + kEgo.front_length_m;
-    if (stopped) {
-      const double D = r.u(3, 8) + reaction_room(v_e, v_e, t_react);
-      add_stopped_queue(su, r, lane, s_front + D);
-    } else {
-      const double vl = rs.limit * r.u(0.7, 0.95);
-      add_car(su, r, lane, s_front + r.u(35, 60), vl, rs.limit);
-    }
-    if (rd.fwd.size() > 1 && r.p(0.5))  // the neighbour lane is jammed in both
-      add_jammed_neighbour_lane(su, r, rd, ego_lane, s_front + r.u(-5, 15));
-  } else {  // lane_follow
-    su.actors.push_back(make_ego(epath, s_e, v_e, rs.limit));
-    if (r.p(0.4)) add_car(su, r, lane, s_e + r.u(45, 80), rs.limit * r.u(0.8, 1.0), rs.limit);
-  }
+  RoadKind k{su, r, rs, rd, lane, epath, ego_lane, lc_obstacle, s_e, v_e, avoid_lane, avoid_from, avoid_to};
+  if (kind == "car_following") road_car_following(k);
+  else if (kind == "stopped_lead") road_stopped_lead(k);
+  else if (kind == "obstacle") road_obstacle(k);
+  else if (kind == "pedestrian_crossing") road_pedestrian_crossing(k);
+  else if (kind == "stop_and_go") road_stop_and_go(k);
+  else road_lane_follow(k);
   road_background(su, r, rs, ego_lane, avoid_lane, avoid_from, avoid_to, true);
 }
 
