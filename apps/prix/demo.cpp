@@ -85,7 +85,7 @@ nlohmann::ordered_json closed_loop_summary(const std::vector<std::pair<std::stri
   std::map<std::string, const std::vector<eval::RouteResult>*> by;
   for (auto& [a, routes] : driven) {
     by[a] = &routes;
-    j["agents"][a] = nlohmann::ordered_json::parse(eval::drive_summary_json(eval::summarize_routes(routes)));
+    j["agents"][a] = eval::drive_summary_json(eval::summarize_routes(routes));
   }
   auto margin = [](const std::vector<eval::RouteResult>& x, const std::vector<eval::RouteResult>& y, bool cls) {
     std::vector<double> d;

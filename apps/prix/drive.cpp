@@ -8,6 +8,7 @@
 #include "prix/core/atomic_file.h"
 #include "prix/core/error.h"
 #include "prix/core/run_lock.h"
+#include "prix/core/safe_name.h"
 #include "prix/data/source_spec.h"
 #include "prix/eval/agent.h"
 #include "prix/eval/drive_runner.h"
@@ -83,7 +84,7 @@ prix::app::Verb v("drive", "closed-loop driving in the synthetic world: CLS (nuP
     ro.threads = o->threads;
     ro.progress = !o->no_progress;
     ro.resume = o->resume;
-    ro.routes_dir = o->out + "/routes/" + eval::drive_agent_folder(agent->name());
+    ro.routes_dir = join_under(o->out + "/routes", eval::drive_agent_folder(agent->name()), "--agent", "agent folder");
     if (!o->resume && fs::exists(ro.routes_dir) && !fs::is_empty(ro.routes_dir))
       throw FileError(ro.routes_dir, "holds routes of an earlier run: pass --resume to keep them, or another --out");
     meta.data = source->name();

@@ -169,7 +169,7 @@ bool boxes_touch(const geom::Ring& a, const geom::Vec2& ca, double ra, const geo
 }
 
 struct CollisionPass {
-  std::set<std::string> collided;     // any collision, from its first frame on (TTC excludes them)
+  std::map<std::string, int> collided;  // track -> the step of its first collision, at fault or not (TTC excludes it from then on)
   std::vector<int> at_fault_steps;
   int vru = 0, vehicle = 0, object = 0;
 };
@@ -185,7 +185,7 @@ CollisionPass collisions(const RolloutTrace& tr, const std::vector<EgoStep>& es,
       if (!boxes_touch(e.ring, e.c.c[4], ego_r, agent_ring(a), {a.box.center.x, a.box.center.y},
                        std::hypot(a.box.length, a.box.width) / 2))
         continue;
-      cp.collided.insert(a.token);
+      cp.collided.emplace(a.token, (int)k);
       const bool agent = !scene::is_static_type(a.type);
       const double speed = agent ? std::hypot(a.vx, a.vy) : 0.0;
       std::string kind;
@@ -247,16 +247,6 @@ double driving_direction(const std::vector<EgoStep>& es, std::vector<Infraction>
 // A.6: time to collision with the objects ahead, both projected at constant speed along heading.
 double time_to_collision(const RolloutTrace& tr, const std::vector<EgoStep>& es, const CollisionPass& cp, double& min_ttc) {
   std::set<int> at_fault(cp.at_fault_steps.begin(), cp.at_fault_steps.end());
-  std::map<std::string, int> collided_at;
-  {
-    std::set<std::string> seen;
-    for (size_t k = 0; k < es.size(); ++k)
-      for (auto& a : tr.agents[k])
-        if (cp.collided.count(a.token) && !seen.count(a.token)) {
-          geom::Ring er = es[k].ring;
-          if (geom::rings_intersect(er, agent_ring(a))) collided_at[a.token] = (int)k, seen.insert(a.token);
-        }
-  }
   const double ego_l = scene::EgoVehicle::kLength, ego_w = scene::EgoVehicle::kWidth;
   const double ego_r = std::hypot(ego_l, ego_w) / 2;
   bool ok = true;
@@ -272,8 +262,8 @@ double time_to_collision(const RolloutTrace& tr, const std::vector<EgoStep>& es,
       struct Track { geom::OrientedBox box; double vx, vy, r; };
       std::vector<Track> tracks;
       for (auto& a : tr.agents[k]) {
-        auto it = collided_at.find(a.token);
-        if (it != collided_at.end() && it->second <= (int)k) continue;
+        auto it = cp.collided.find(a.token);
+        if (it != cp.collided.end() && it->second <= (int)k) continue;
         const geom::Vec2 ac{a.box.center.x, a.box.center.y};
         const double ang = angle_to(s, ac);
         const bool keep = ang < kAheadDeg || ((es[k].in_common || es[k].in_intersection) && ang <= kBehindDeg);

@@ -203,7 +203,7 @@ world::WorldConfig world_config_of_dataset(const std::string& dir) {
   return world::world_config_from(r);
 }
 
-std::string drive_summary_json(const DriveSummary& s) {
+ordered_json drive_summary_json(const DriveSummary& s) {
   ordered_json j;
   j["cls"] = s.cls;
   j["driving_score"] = s.driving_score;
@@ -216,7 +216,7 @@ std::string drive_summary_json(const DriveSummary& s) {
   j["scenes"] = s.routes;
   j["failed"] = s.failed;
   j["efficiency_scenes"] = s.efficiency_routes;
-  return j.dump();
+  return j;
 }
 
 void write_drive_outputs(const std::string& dir, const std::vector<std::pair<std::string, std::vector<RouteResult>>>& agents,
@@ -238,7 +238,7 @@ void write_drive_outputs(const std::string& dir, const std::vector<std::pair<std
       "efficiency,b2d_comfort,infractions,first_infraction,failure\n";
   std::string inf_csv = "agent,token,kind,t_s,x,y,object,at_fault,plan_step\n";
   for (auto& [name, routes] : agents) {
-    summary["agents"][name] = ordered_json::parse(drive_summary_json(summarize_routes(routes)));
+    summary["agents"][name] = drive_summary_json(summarize_routes(routes));
     for (auto& r : routes) {
       const auto& n = r.scores.nuplan;
       const auto& b = r.scores.b2d;

@@ -316,7 +316,7 @@ DriveReportStats write_drive_report(const std::string& dir, const DriveReportInp
   for (auto& [name, routes] : in.agents) {
     ordered_json a;
     a["name"] = name;
-    a["summary"] = ordered_json::parse(eval::drive_summary_json(eval::summarize_routes(*routes)));
+    a["summary"] = eval::drive_summary_json(eval::summarize_routes(*routes));
     a["routes"] = ordered_json::array();
     for (auto& r : *routes) {
       std::string first;

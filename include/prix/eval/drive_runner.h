@@ -11,6 +11,7 @@
 // thread count. Torch-free.
 #pragma once
 #include <map>
+#include <nlohmann/json_fwd.hpp>
 #include <string>
 #include <vector>
 
@@ -52,7 +53,7 @@ struct DriveMeta {
 };
 void write_drive_outputs(const std::string& dir, const std::vector<std::pair<std::string, std::vector<RouteResult>>>& agents,
                          const DriveMeta& meta);
-// The summary.json block of one agent (also the demo's "closed_loop" entries), as JSON text.
-std::string drive_summary_json(const DriveSummary& s);
+// The summary.json block of one agent (also the demo's "closed_loop" entries).
+nlohmann::ordered_json drive_summary_json(const DriveSummary& s);
 
 }  // namespace prix::eval
