@@ -247,8 +247,29 @@ void write_scene(const WorldConfig& cfg, const std::string& dir, const PlannedSc
     write_file_atomic(scene::scene_dir(dir, p.token) + "/two_stage.json", j.dump(1) + "\n");
   }
   if (p.split == "train")
-    for (auto& s : later_frames(cfg, p.seed, go)) write_scene_dir(cfg, dir, s);
+    for (auto& s : training_moments(cfg, p.seed, go)) write_scene_dir(cfg, dir, s);
   write_scene_dir(cfg, dir, ep.scene);  // last: its scene.json marks the episode complete (resume)
+}
+// The extra training moments' tokens of every train scene (cfg.later_frames, cfg.perturbed_starts),
+// listed after the scene's own in the split file; on `threads` threads (each runs the episode).
+std::map<std::string, std::vector<std::string>> moment_tokens_by_scene(const WorldConfig& cfg, const std::vector<PlannedScene>& plan,
+                                                                       int threads) {
+  std::map<std::string, std::vector<std::string>> later;
+  if (!cfg.later_frames.enabled && !cfg.perturbed_starts.enabled) return later;
+  std::vector<const PlannedScene*> train;
+  for (auto& p : plan)
+    if (p.split == "train") train.push_back(&p);
+  std::vector<std::vector<std::string>> toks(train.size());
+  std::atomic<size_t> nx{0};
+  auto work = [&] {
+    for (size_t i; (i = nx++) < train.size();) toks[i] = training_moment_tokens(cfg, train[i]->seed);
+  };
+  std::vector<std::thread> th;
+  for (int t = 1; t < std::max(1, threads); ++t) th.emplace_back(work);
+  work();
+  for (auto& t : th) t.join();
+  for (size_t i = 0; i < train.size(); ++i) later[train[i]->token] = toks[i];
+  return later;
 }
 }  // namespace
 
@@ -270,30 +291,14 @@ DatasetStats generate_dataset(const WorldConfig& cfg, const DatasetOptions& opt)
   } else {
     write_file_atomic(man_path, man);
   }
-  // Later training moments (cfg.later_frames): their tokens follow each train scene's.
-  std::map<std::string, std::vector<std::string>> later;
-  if (cfg.later_frames.enabled) {
-    std::vector<const PlannedScene*> train;
-    for (auto& p : plan)
-      if (p.split == "train") train.push_back(&p);
-    std::vector<std::vector<std::string>> toks(train.size());
-    std::atomic<size_t> nx{0};
-    auto work = [&] {
-      for (size_t i; (i = nx++) < train.size();) toks[i] = later_frame_tokens(cfg, train[i]->seed);
-    };
-    std::vector<std::thread> th;
-    for (int t = 1; t < std::max(1, opt.threads); ++t) th.emplace_back(work);
-    work();
-    for (auto& t : th) t.join();
-    for (size_t i = 0; i < train.size(); ++i) later[train[i]->token] = toks[i];
-  }
+  const auto later = moment_tokens_by_scene(cfg, plan, opt.threads);
   for (const char* sp : {"train", "val", "test"}) {
     std::string txt;
     for (auto& p : plan)
       if (p.split == sp) {
         txt += p.token + "\n";
-        if (later.count(p.token))
-          for (auto& t : later[p.token]) txt += t + "\n";
+        if (auto it = later.find(p.token); it != later.end())
+          for (auto& t : it->second) txt += t + "\n";
       }
     const std::string path = opt.out + "/splits/" + sp + ".txt";
     if (!file_exists(path) || read_file(path) != txt) write_file_atomic(path, txt);

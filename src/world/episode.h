@@ -36,6 +36,12 @@ struct AcceptedSetup {
 };
 AcceptedSetup accepted_setup(const WorldConfig& cfg, uint64_t seed, const GenerateOptions& opt);
 
+// Drivable area = roadblocks + roadblock connectors + intersections + car parks.
+geom::Prepared drivable_area(const Setup& su);
+// The world's check of a recorded run: the ego inside the drivable area, touching no other actor,
+// within the jerk and comfort limits, at every step of `rec`.
+ExpertCheck check_run(const Setup& su, const std::vector<StepRecord>& rec, const geom::Prepared& drivable);
+
 // One simulated episode: the scenario set-up and the recorded steps rec[k] = step first + k.
 struct Run {
   const Setup* su = nullptr;

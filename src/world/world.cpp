@@ -46,6 +46,34 @@ WorldConfig::WorldConfig() {
   weather_weights = {{"clear", 0.40}, {"rain", 0.15}, {"snow", 0.15}, {"fog", 0.15}, {"night", 0.15}};
 }
 
+namespace {
+void read_later_frames(ConfigReader& r, WorldConfig::LaterFrames& out) {
+  ConfigReader lf = r.child("later_frames");
+  lf.get("enabled", out.enabled);
+  if (lf.has("offsets_s")) {
+    out.offsets_s.clear();
+    lf.get("offsets_s", out.offsets_s);
+    for (double d : out.offsets_s)
+      if (!(d > 0 && d <= 10.0 && std::fabs(d * 10 - std::round(d * 10)) < 1e-9))
+        throw ConfigError(r.source(), lf.field("offsets_s"), "offsets must be multiples of 0.1 s in (0, 10]");
+    if (out.offsets_s.empty() || out.offsets_s.size() > 9)
+      throw ConfigError(r.source(), lf.field("offsets_s"), "needs 1 to 9 offsets");
+  }
+  lf.get("probability", out.probability, 0.0, 1.0);
+  lf.finish();
+}
+
+void read_perturbed_starts(ConfigReader& r, WorldConfig::PerturbedStarts& out) {
+  ConfigReader ps = r.child("perturbed_starts");
+  ps.get("enabled", out.enabled);
+  ps.get("probability", out.probability, 0.0, 1.0);
+  ps.get("lateral_m", out.lateral_m, 0.0, 3.0);
+  ps.get("heading_rad", out.heading_rad, 0.0, 0.5);
+  ps.get("recovery_s", out.recovery_s, 0.5, 4.0);
+  ps.finish();
+}
+}  // namespace
+
 WorldConfig world_config_from(ConfigReader& r) {
   WorldConfig c;
   auto weights = [&](const char* key, std::vector<std::pair<std::string, double>>& w,
@@ -101,21 +129,8 @@ WorldConfig world_config_from(ConfigReader& r) {
     }
     ts.finish();
   }
-  if (r.has("later_frames")) {
-    ConfigReader lf = r.child("later_frames");
-    lf.get("enabled", c.later_frames.enabled);
-    if (lf.has("offsets_s")) {
-      c.later_frames.offsets_s.clear();
-      lf.get("offsets_s", c.later_frames.offsets_s);
-      for (double d : c.later_frames.offsets_s)
-        if (!(d > 0 && d <= 10.0 && std::fabs(d * 10 - std::round(d * 10)) < 1e-9))
-          throw ConfigError(r.source(), lf.field("offsets_s"), "offsets must be multiples of 0.1 s in (0, 10]");
-      if (c.later_frames.offsets_s.empty() || c.later_frames.offsets_s.size() > 9)
-        throw ConfigError(r.source(), lf.field("offsets_s"), "needs 1 to 9 offsets");
-    }
-    lf.get("probability", c.later_frames.probability, 0.0, 1.0);
-    lf.finish();
-  }
+  if (r.has("later_frames")) read_later_frames(r, c.later_frames);
+  if (r.has("perturbed_starts")) read_perturbed_starts(r, c.perturbed_starts);
   r.get("max_attempts", c.max_attempts, 1, 1000);
   r.get("agents_hz", c.agents_hz, 2, 10);
   if (c.agents_hz != 2 && c.agents_hz != 10) throw ConfigError(r.source(), r.field("agents_hz"), "must be 2 or 10");
@@ -154,6 +169,17 @@ std::string world_config_yaml(const WorldConfig& c) {
       std::snprintf(buf, sizeof buf, "%s%g", i ? ", " : "", c.later_frames.offsets_s[i]), o << buf;
     std::snprintf(buf, sizeof buf, "%g", c.later_frames.probability);
     o << "]\n  probability: " << buf << "\n";
+  }
+  if (c.perturbed_starts.enabled) {  // likewise
+    const auto& p = c.perturbed_starts;
+    std::snprintf(buf, sizeof buf, "%g", p.probability);
+    o << "perturbed_starts:\n  enabled: true\n  probability: " << buf << "\n";
+    std::snprintf(buf, sizeof buf, "%g", p.lateral_m);
+    o << "  lateral_m: " << buf << "\n";
+    std::snprintf(buf, sizeof buf, "%g", p.heading_rad);
+    o << "  heading_rad: " << buf << "\n";
+    std::snprintf(buf, sizeof buf, "%g", p.recovery_s);
+    o << "  recovery_s: " << buf << "\n";
   }
   if (c.two_stage.enabled) {
     o << "two_stage:\n  enabled: true\n  followup_offsets_m: [";
@@ -784,6 +810,8 @@ void scn_junction(Setup& su, Rng& r, const std::string& kind) {
   add_junction_background(su, r, kind, x);
 }
 
+}  // namespace
+
 // ---------- validation ----------
 ExpertCheck check_run(const Setup& su, const std::vector<StepRecord>& rec, const geom::Prepared& drivable) {
   ExpertCheck c;
@@ -823,6 +851,7 @@ ExpertCheck check_run(const Setup& su, const std::vector<StepRecord>& rec, const
   return c;
 }
 
+namespace {
 double q3(double v) { return std::round(v * 1000.0) / 1000.0; }
 double q6(double v) { return std::round(v * 1e6) / 1e6; }
 void quantize(std::vector<Vec2>& v) {
@@ -1019,7 +1048,6 @@ void finish_scene(scene::Scene& s, const WorldConfig& cfg, const Setup& su, cons
   s.command = driving_command(s.route_centerline, s.current().rear_axle);
 }
 
-namespace {
 // Drivable area = roadblocks + roadblock connectors + intersections + car parks.
 geom::Prepared drivable_area(const Setup& su) {
   std::vector<geom::Ring> polys;
@@ -1029,7 +1057,6 @@ geom::Prepared drivable_area(const Setup& su) {
   for (auto& a : su.net.map.carparks) polys.push_back(a.polygon);
   return geom::Prepared(geom::union_all(polys));
 }
-}  // namespace
 
 AcceptedSetup accepted_setup(const WorldConfig& cfg, uint64_t seed, const GenerateOptions& opt) {
   Rng top(seed);
@@ -1114,61 +1141,6 @@ Episode generate_episode(const WorldConfig& cfg, uint64_t seed, const GenerateOp
     ep.followups.emplace_back(std::move(now), std::move(prev));
   }
   return ep;
-}
-
-namespace {
-// The kept later frames of an episode: (offset index, current step) whose expert run passes.
-std::vector<std::pair<int, int>> kept_later_frames(const WorldConfig& cfg, uint64_t seed, const AcceptedSetup& acc,
-                                                   std::vector<StepRecord>& rec) {
-  std::vector<std::pair<int, int>> out;
-  if (!cfg.later_frames.enabled) return out;
-  int last = kCurrentStep;
-  std::vector<std::pair<int, int>> cand;
-  for (size_t i = 0; i < cfg.later_frames.offsets_s.size(); ++i) {
-    Rng pick(mix_seed(seed ^ 0x1A7E5F5A3E5ull, i));
-    if (pick.u() >= cfg.later_frames.probability) continue;
-    const int cur = kCurrentStep + (int)std::lround(cfg.later_frames.offsets_s[i] * 10);
-    cand.push_back({(int)i, cur});
-    last = std::max(last, cur + 50);
-  }
-  if (cand.empty()) return out;
-  std::vector<Actor> actors = acc.initial_actors;
-  rec = simulate(actors, acc.setup.net, acc.setup.lights, 0, last);
-  const geom::Prepared drivable = drivable_area(acc.setup);
-  for (auto& [i, cur] : cand) {
-    const std::vector<StepRecord> part(rec.begin(), rec.begin() + cur + 51);
-    if (check_run(acc.setup, part, drivable).ok) out.push_back({i, cur});
-  }
-  return out;
-}
-std::string later_token(uint64_t seed, int i) { return hex_token(seed, ("l" + std::to_string(i)).c_str()); }
-}  // namespace
-
-std::vector<scene::Scene> later_frames(const WorldConfig& cfg, uint64_t seed, const GenerateOptions& opt) {
-  if (!cfg.later_frames.enabled) return {};
-  WorldConfig one = cfg;
-  one.two_stage.enabled = false;
-  const AcceptedSetup acc = accepted_setup(one, seed, opt);
-  std::vector<StepRecord> rec;
-  std::vector<scene::Scene> out;
-  for (auto& [i, cur] : kept_later_frames(one, seed, acc, rec)) {
-    const Run run{&acc.setup, &rec, 0};
-    scene::Scene s = assemble_scene(one, run, cur, seed, later_token(seed, i), acc.kind, acc.weather);
-    finish_scene(s, one, acc.setup, opt, seed, mix_seed(acc.render_seed, 300 + (uint64_t)i));
-    out.push_back(std::move(s));
-  }
-  return out;
-}
-
-std::vector<std::string> later_frame_tokens(const WorldConfig& cfg, uint64_t seed) {
-  if (!cfg.later_frames.enabled) return {};
-  WorldConfig one = cfg;
-  one.two_stage.enabled = false;
-  const AcceptedSetup acc = accepted_setup(one, seed, {});
-  std::vector<StepRecord> rec;
-  std::vector<std::string> out;
-  for (auto& [i, cur] : kept_later_frames(one, seed, acc, rec)) out.push_back(later_token(seed, i));
-  return out;
 }
 
 scene::Scene generate_scene(const WorldConfig& cfg, uint64_t seed, const GenerateOptions& opt) {

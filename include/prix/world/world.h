@@ -53,6 +53,23 @@ struct WorldConfig {
     std::vector<double> offsets_s{2.5, 5.0};
     double probability = 1.0;
   } later_frames;
+  // Perturbed starts for closed-loop driving (docs/closed-loop.md): each training moment (the
+  // train scene's t = 0 and its kept later frames) also gets, with `probability`, a copy whose ego
+  // is displaced sideways by up to `lateral_m` and turned by up to `heading_rad` (uniform draws),
+  // with a future that steers back onto the path within `recovery_s` (a cubic in arc length; the
+  // past approaches the displaced pose along its heading). These are the states a planner's own
+  // drift reaches — off the lane centre, pointing away from it — that the expert never shows, and
+  // that only the cameras reveal (the ego status is unchanged), the augmentation of ChauffeurNet
+  // and DAgger-style training. A copy whose ego would leave the drivable area or touch another
+  // agent is left out, as is one whose ego moves slower than 2 m/s (it cannot steer back). Off by
+  // default. Tokens: the moment's token + "d".
+  struct PerturbedStarts {
+    bool enabled = false;
+    double probability = 0.5;
+    double lateral_m = 1.0;
+    double heading_rad = 0.1;
+    double recovery_s = 2.5;
+  } perturbed_starts;
   WorldConfig();
 };
 
@@ -88,11 +105,15 @@ struct Episode {
 };
 Episode generate_episode(const WorldConfig& cfg, uint64_t seed, const GenerateOptions& opt = {});
 
-// The later training moments of the scene of `seed` (cfg.later_frames; empty when off): scenes
-// whose current frame is each kept offset later, in the global frame of the scene, with cameras
-// when opt.render. later_frame_tokens gives their tokens without rendering (the split files).
+// The extra training moments of the train scene of `seed` (world/training_moments.cpp): its later
+// frames (cfg.later_frames: scenes whose current frame is each kept offset later) and the
+// perturbed copies (cfg.perturbed_starts) of it and of them, in the global frame of the scene,
+// with cameras when opt.render; empty when both are off. The *_tokens functions give their tokens
+// without rendering (the split files), in the same order.
 std::vector<scene::Scene> later_frames(const WorldConfig& cfg, uint64_t seed, const GenerateOptions& opt = {});
 std::vector<std::string> later_frame_tokens(const WorldConfig& cfg, uint64_t seed);
+std::vector<scene::Scene> training_moments(const WorldConfig& cfg, uint64_t seed, const GenerateOptions& opt = {});
+std::vector<std::string> training_moment_tokens(const WorldConfig& cfg, uint64_t seed);
 
 // NAVSIM driving command from a route centreline and the current rear-axle pose (spec §3.2):
 // lateral offset of the centreline point 20 m further along, in the frame of the projected
