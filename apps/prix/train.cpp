@@ -2,6 +2,9 @@
 #include <cstdio>
 
 #include "common.h"
+#include "prix/core/run_lock.h"
+#include "prix/data/source_spec.h"
+#include "prix/train/dist_env.h"
 #include "prix/train/local_ranks.h"
 #include "prix/train/trainer.h"
 #include "verb.h"
@@ -34,6 +37,10 @@ prix::app::Verb v("train", prix::app::tensor_verb_help("train"), [](CLI::App& su
     o->has_seed = so->count() > 0;
     o->seed = *seed;
     o->validate = prix::app::pdms_validation(o->threads);
+    // One writer per run folder: rank 0 holds the lock (the other ranks of a group write nothing).
+    std::unique_ptr<prix::RunLock> lock;
+    if (prix::train::DistEnv::from_env().rank == 0) lock = std::make_unique<prix::RunLock>(o->out_dir);
+    o->source = prix::data::open_scene_source(o->data);
     auto r = prix::train::run_training_local(*o, *procs);
     prix::app::plot_run_curves(o->out_dir);
     if (!r.final_weights.empty()) {

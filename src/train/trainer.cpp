@@ -12,8 +12,6 @@
 #include "prix/core/log.h"
 #include "prix/data/loader.h"
 #include "prix/data/mirror.h"
-#include "prix/core/run_lock.h"
-#include "prix/data/source_spec.h"
 #include "prix/model/feature_spec.h"
 #include "prix/model/import.h"
 #include "prix/model/prix_model.h"
@@ -35,12 +33,17 @@ void append_line(const std::string& path, const std::string& line) {
   const std::string old = file_exists(path) ? read_file(path) : "";
   write_file_atomic(path, old + line + "\n");
 }
-}  // namespace
 
-TrainRunResult run_training(const TrainRunOptions& opt) {
-  auto t_start = std::chrono::steady_clock::now();
-  auto mcfg = model::load_model_config(opt.model_config);
-  auto tcfg = TrainConfig::from_file(opt.train_config);
+struct Recipe {
+  model::ModelConfig model;
+  TrainConfig train;
+};
+
+// The recipe and model config files with the caller's overrides (seed, anchors, epochs), checked
+// before any work.
+Recipe effective_recipe(const TrainRunOptions& opt) {
+  Recipe r{model::load_model_config(opt.model_config), TrainConfig::from_file(opt.train_config)};
+  TrainConfig& tcfg = r.train;
   if (opt.has_seed) tcfg.seed = opt.seed;
   if (!opt.anchors.empty()) {
     if (!file_exists(opt.anchors)) throw FileError(opt.anchors, "no such anchors file (--anchors; prix anchors writes one)");
@@ -52,39 +55,36 @@ TrainRunResult run_training(const TrainRunOptions& opt) {
     const std::string note = override_epochs(tcfg, opt.epochs, opt.train_config + " with --epochs " + std::to_string(opt.epochs));
     if (!note.empty()) log_info("train: " + note);
   }
-  const int threads = set_threads(opt.threads);
   if (!(opt.dist_timeout_s > 0) || opt.dist_timeout_s > 86400)
     throw Error("train: --dist-timeout " + std::to_string(opt.dist_timeout_s) + " must be in (0, 86400] seconds");
-  auto dist = Distributed::init(opt.dist ? *opt.dist : DistEnv::from_env(),
-                                  std::chrono::milliseconds(static_cast<int64_t>(opt.dist_timeout_s * 1000)));
-  // One writer per run folder (rank 0 writes everything).
-  std::unique_ptr<RunLock> lock;
-  if (dist->is_main()) lock = std::make_unique<RunLock>(opt.out_dir);
-  if (opt.resume && dist->is_main()) {
-    if (file_exists(opt.out_dir + "/checkpoints/final.safetensors"))
-      throw Error(opt.out_dir + ": this run already finished (checkpoints/final.safetensors); nothing to resume");
-    for (auto [file, now] : {std::pair<std::string, std::string>{"train_config.yaml", tcfg.to_yaml()}, {"model_config.yaml", mcfg.to_yaml()}}) {
-      const std::string p = opt.out_dir + "/" + file;
-      if (!file_exists(p) || read_file(p) == now) continue;
-      if (!opt.force)
-        throw Error(p + " differs from the recipe/model given to --resume; resuming would mix two trainings (pass --force to "
-                    "resume anyway; it is recorded)");
-      append_line(opt.out_dir + "/forced_resumes.log", "resumed with a different " + file + " (--force)");
-      log_warn("--resume --force: " + file + " differs from the run's; recorded in forced_resumes.log");
-    }
+  if (!opt.source) throw Error("train: no scene source (TrainRunOptions::source: the caller opens --data)");
+  return r;
+}
+
+// --resume refuses a finished run, and a recipe or model config that differs from the run's
+// unless forced (then recorded in the run folder).
+void check_resume(const TrainRunOptions& opt, const Recipe& r) {
+  if (file_exists(opt.out_dir + "/checkpoints/final.safetensors"))
+    throw Error(opt.out_dir + ": this run already finished (checkpoints/final.safetensors); nothing to resume");
+  for (auto [file, now] : {std::pair<std::string, std::string>{"train_config.yaml", r.train.to_yaml()}, {"model_config.yaml", r.model.to_yaml()}}) {
+    const std::string p = opt.out_dir + "/" + file;
+    if (!file_exists(p) || read_file(p) == now) continue;
+    if (!opt.force)
+      throw Error(p + " differs from the recipe/model given to --resume; resuming would mix two trainings (pass --force to "
+                  "resume anyway; it is recorded)");
+    append_line(opt.out_dir + "/forced_resumes.log", "resumed with a different " + file + " (--force)");
+    log_warn("--resume --force: " + file + " differs from the run's; recorded in forced_resumes.log");
   }
-  if (dist->is_main())
-    log_info("train " + mcfg.name + " for " + std::to_string(tcfg.epochs) + " epochs, batch " + std::to_string(tcfg.batch_size) +
-             " x " + std::to_string(dist->world_size()) + " process(es), seed " + std::to_string(tcfg.seed) + ", " +
-             std::to_string(threads) + " threads");
-  seed_everything(tcfg.seed);
-  model::DrivingModel m = model::create_model(mcfg);
+}
+
+// The recipe's encoder weights and anchors into a new model; returns the anchors the losses use.
+torch::Tensor prepare_model(model::DrivingModel& m, const TrainConfig& tcfg, bool main) {
   if (!tcfg.encoder_weights.empty()) {
     // Before the broadcast, so every process starts from the same encoder; a resumed checkpoint
     // overwrites it later.
     std::vector<std::string> dropped;
     auto rep = model::init_encoder(*m, tcfg.encoder_weights, &dropped);
-    if (dist->is_main())
+    if (main)
       log_info("encoder from " + tcfg.encoder_weights + ": " + std::to_string(rep.filled.size()) + " tensors filled, " +
                std::to_string(dropped.size()) + " classifier tensors dropped");
   }
@@ -93,78 +93,83 @@ TrainRunResult run_training(const TrainRunOptions& opt) {
     auto a = load_anchors(tcfg.anchors);
     if (m->anchors().defined()) m->set_anchors(a);
     anchors = a;
-    if (dist->is_main()) log_info("anchors: " + tcfg.anchors + " (" + std::to_string(a.size(0)) + " trajectories)");
-  } else if (dist->is_main() && anchors.defined()) {
+    if (main) log_info("anchors: " + tcfg.anchors + " (" + std::to_string(a.size(0)) + " trajectories)");
+  } else if (main && anchors.defined()) {
     // Said, not silent: a user who just ran `prix anchors` expects those to be used.
     log_info("anchors: the model's built-in " + std::to_string(anchors.size(0)) +
              " (the recipe names none; pass --anchors FILE from prix anchors, or set anchors: in the recipe)");
   }
-  if (dist->active()) {
-    // Ranks started with different inputs would train apart (or stop in a collective after an
-    // epoch, having written a checkpoint as if all were well): refuse before the first one.
-    std::string anchor_bytes = "none";
-    if (anchors.defined()) {
-      auto a = anchors.contiguous().to(torch::kCPU);
-      anchor_bytes.assign(static_cast<const char*>(a.data_ptr()), a.nbytes());
-    }
-    dist->check_same({{"training recipe", tcfg.to_yaml()},
-                      {"model config", mcfg.to_yaml()},
-                      {"anchors", anchor_bytes},
-                      {"prix build (git revision)", build_git_revision()},
-                      {"resume", opt.resume ? "yes" : "no"}});
-    dist->broadcast_module(*m);
+  return anchors;
+}
+
+// Ranks started with different inputs would train apart (or stop in a collective after an epoch,
+// having written a checkpoint as if all were well): refuse before the first one.
+void check_ranks_agree(Distributed& dist, const Recipe& r, const torch::Tensor& anchors, bool resume) {
+  std::string anchor_bytes = "none";
+  if (anchors.defined()) {
+    auto a = anchors.contiguous().to(torch::kCPU);
+    anchor_bytes.assign(static_cast<const char*>(a.data_ptr()), a.nbytes());
   }
-  const bool with_camera = m->reads_camera();
-  auto spec = model::feature_spec_for(mcfg);
-  const auto source = data::open_scene_source(opt.data);
-  data::SceneDataset train_ds(source, opt.train_split, spec, with_camera, tcfg.data.feature_cache);
+  dist.check_same({{"training recipe", r.train.to_yaml()},
+                   {"model config", r.model.to_yaml()},
+                   {"anchors", anchor_bytes},
+                   {"prix build (git revision)", build_git_revision()},
+                   {"resume", resume ? "yes" : "no"}});
+}
+
+struct Datasets {
+  std::unique_ptr<data::SceneDataset> train, val;
+};
+
+// The training split (refused when incomplete: it would fail mid-epoch, after checkpoints) and,
+// when validating, the validation split (a warning when it cannot be opened).
+Datasets open_datasets(const TrainRunOptions& opt, const Recipe& r, bool with_camera, Distributed& dist) {
+  const auto spec = model::feature_spec_for(r.model);
+  const TrainConfig& tcfg = r.train;
+  const auto& source = opt.source;
+  Datasets d;
+  d.train = std::make_unique<data::SceneDataset>(source, opt.train_split, spec, with_camera, tcfg.data.feature_cache);
   if (tcfg.data.command_repeats != std::vector<int>{1, 1, 1, 1}) {
-    const size_t scenes = train_ds.size();
-    train_ds.repeat_by_command(tcfg.data.command_repeats);
-    if (dist->is_main()) {
-      const auto& r = tcfg.data.command_repeats;
-      log_info("training split '" + opt.train_split + "': " + std::to_string(scenes) + " scenes, " + std::to_string(train_ds.size()) +
-               " per epoch (command_repeats left " + std::to_string(r[0]) + ", straight " + std::to_string(r[1]) + ", right " +
-               std::to_string(r[2]) + ", unknown " + std::to_string(r[3]) + ")");
+    const size_t scenes = d.train->size();
+    d.train->repeat_by_command(tcfg.data.command_repeats);
+    if (dist.is_main()) {
+      const auto& c = tcfg.data.command_repeats;
+      log_info("training split '" + opt.train_split + "': " + std::to_string(scenes) + " scenes, " + std::to_string(d.train->size()) +
+               " per epoch (command_repeats left " + std::to_string(c[0]) + ", straight " + std::to_string(c[1]) + ", right " +
+               std::to_string(c[2]) + ", unknown " + std::to_string(c[3]) + ")");
     }
   }
-  {
-    // An incomplete split would fail mid-epoch, after checkpoints: refuse it now.
-    int missing = 0;
-    std::string first;
-    for (auto& t : train_ds.tokens())
-      if (!source->has(t) && missing++ == 0) first = t;
-    if (missing)
-      throw Error(source->name() + ": " + std::to_string(missing) + " of " + std::to_string(train_ds.size()) + " scenes of split '" +
-                  opt.train_split + "' are missing (first: " + first + ")");
-  }
-  std::unique_ptr<data::SceneDataset> val_ds;
+  int missing = 0;
+  std::string first;
+  for (auto& t : d.train->tokens())
+    if (!source->has(t) && missing++ == 0) first = t;
+  if (missing)
+    throw Error(source->name() + ": " + std::to_string(missing) + " of " + std::to_string(d.train->size()) + " scenes of split '" +
+                opt.train_split + "' are missing (first: " + first + ")");
   if (tcfg.val_every_epochs > 0 && opt.validate) {
     try {
-      val_ds = std::make_unique<data::SceneDataset>(source, opt.val_split, spec, with_camera, tcfg.data.feature_cache);
+      d.val = std::make_unique<data::SceneDataset>(source, opt.val_split, spec, with_camera, tcfg.data.feature_cache);
     } catch (const Error& e) {
       log_warn(std::string("no validation: ") + e.what());
     }
   }
-  if (dist->active()) {
+  if (dist.active()) {
     auto joined = [](const std::vector<std::string>& v) {
       std::string s = std::to_string(v.size()) + ":";
       for (auto& t : v) s += t + "\n";
       return s;
     };
-    dist->check_same({{"training split (" + opt.train_split + ": its scene tokens)", joined(train_ds.tokens())},
-                      {"validation split (" + opt.val_split + ")", val_ds ? joined(val_ds->tokens()) : std::string("none")}});
+    dist.check_same({{"training split (" + opt.train_split + ": its scene tokens)", joined(d.train->tokens())},
+                     {"validation split (" + opt.val_split + ")", d.val ? joined(d.val->tokens()) : std::string("none")}});
   }
-  make_dirs(opt.out_dir);
-  if (dist->is_main()) {
-    write_file_atomic(opt.out_dir + "/" + run_folder::kTrainConfig, tcfg.to_yaml());
-    write_file_atomic(opt.out_dir + "/" + run_folder::kModelConfig, mcfg.to_yaml());
-  }
-  TrainOptimizer optim(*m, tcfg.optim, tcfg.schedule, tcfg.epochs);
-  data::PrefetchLoader loader(train_ds, std::max(1, tcfg.data.num_workers));
+  return d;
+}
+
+LoopOptions loop_options(const TrainRunOptions& opt, const Recipe& r, size_t dataset_size, bool main) {
+  const TrainConfig& tcfg = r.train;
   LoopOptions lo;
   lo.run_dir = opt.out_dir;
-  lo.dataset_size = train_ds.size();
+  lo.dataset_size = dataset_size;
   lo.epochs = tcfg.epochs;
   lo.batch_size = tcfg.batch_size;
   lo.seed = tcfg.seed;
@@ -173,17 +178,21 @@ TrainRunResult run_training(const TrainRunOptions& opt) {
   lo.max_steps_per_epoch = tcfg.max_steps_per_epoch;
   lo.resume = opt.resume;
   lo.per_sample_rng = tcfg.per_sample_rng;
-  lo.progress = opt.progress && dist->is_main();
+  lo.progress = opt.progress && main;
   lo.config_yaml = tcfg.to_yaml();
-  lo.model_config_yaml = mcfg.to_yaml();
-  TrainRunResult res;
-  LoopHooks hooks;
-  if (tcfg.data.prefetch_batches > 0) hooks.prefetch = [&](const std::vector<size_t>& idx) { loader.prefetch(idx); };
-  // Mixed precision: autocast bf16 on CPU (fast where the CPU has AVX-512 BF16) and CUDA; the
-  // losses, the backward's accumulation and the AdamW update stay float32.
+  lo.model_config_yaml = r.model.to_yaml();
+  return lo;
+}
+
+// Forward + losses of one micro-batch: the recipe's mirroring, diffusion timesteps and noise,
+// mixed precision (autocast bf16 on CPU, fast where the CPU has AVX-512 BF16, and CUDA; the
+// losses, the backward's accumulation and the AdamW update stay float32).
+std::function<LossTerms(const std::vector<size_t>&)> loss_hook(model::DrivingModel& m, data::PrefetchLoader& loader,
+                                                               const TrainConfig& tcfg, const torch::Tensor& anchors,
+                                                               Distributed& dist) {
   const std::string precision = tcfg.mixed_precision ? "bf16" : "fp32";
-  if (tcfg.mixed_precision && dist->is_main()) log_info("mixed precision: autocast bf16 for the forward");
-  hooks.compute = [&](const std::vector<size_t>& idx) {
+  if (tcfg.mixed_precision && dist.is_main()) log_info("mixed precision: autocast bf16 for the forward");
+  return [&m, &loader, &tcfg, anchors, &dist, precision](const std::vector<size_t>& idx) {
     auto b = loader.get(idx);
     if (tcfg.data.mirror_probability > 0) {
       // Drawn per sample (inside the per-sample RNG scope): the same mirrors at any world size.
@@ -207,25 +216,71 @@ TrainRunResult run_training(const TrainRunOptions& opt) {
     // The agent box loss divides by the valid GT boxes of the batch: over several ranks, by
     // their mean over ranks (as DETR does), so the sum over ranks is one process's loss.
     double box_normalizer = 0;
-    if (dist->active() && b.targets.agent_labels.defined())
-      box_normalizer = dist->mean(b.targets.agent_labels.to(torch::kDouble).sum().item<double>());
+    if (dist.active() && b.targets.agent_labels.defined())
+      box_normalizer = dist.mean(b.targets.agent_labels.to(torch::kDouble).sum().item<double>());
     return compute_losses(out, b.targets, anchors, tcfg.loss, box_normalizer);
   };
-  hooks.end_of_epoch = [&](int epoch) {
-    if (!val_ds || !opt.validate || !dist->is_main()) return;
+}
+
+std::string validation_csv(const std::vector<ValidationScore>& scores) {
+  std::string csv = "epoch,PDMS,NC,DAC,TTC,EP,C,scenes\n";
+  for (auto x : scores)
+    csv += std::to_string(x.epoch) + "," + std::to_string(x.pdms) + "," + std::to_string(x.sub["NC"]) + "," +
+           std::to_string(x.sub["DAC"]) + "," + std::to_string(x.sub["TTC"]) + "," + std::to_string(x.sub["EP"]) + "," +
+           std::to_string(x.sub["C"]) + "," + std::to_string(x.scenes) + "\n";
+  return csv;
+}
+
+// The caller's validation hook every val_every_epochs and after the last epoch (rank 0), into
+// res.validation and the run folder's validation.csv.
+std::function<void(int)> validation_hook(const TrainRunOptions& opt, const TrainConfig& tcfg, model::DrivingModel& m,
+                                         const data::SceneDataset* val, Distributed& dist, TrainRunResult& res) {
+  return [&opt, &tcfg, &m, val, &dist, &res](int epoch) {
+    if (!val || !opt.validate || !dist.is_main()) return;
     if ((epoch + 1) % tcfg.val_every_epochs != 0 && epoch + 1 != tcfg.epochs) return;
-    auto v = opt.validate(m, *val_ds, epoch + 1);
+    auto v = opt.validate(m, *val, epoch + 1);
     v.epoch = epoch + 1;
     res.validation.push_back(v);
     log_info("epoch " + std::to_string(epoch + 1) + ": validation PDMS " + std::to_string(100 * v.pdms) + " on " +
              std::to_string(v.scenes) + " scenes");
-    std::string csv = "epoch,PDMS,NC,DAC,TTC,EP,C,scenes\n";
-    for (auto& x : res.validation)
-      csv += std::to_string(x.epoch) + "," + std::to_string(x.pdms) + "," + std::to_string(x.sub["NC"]) + "," +
-             std::to_string(x.sub["DAC"]) + "," + std::to_string(x.sub["TTC"]) + "," + std::to_string(x.sub["EP"]) + "," +
-             std::to_string(x.sub["C"]) + "," + std::to_string(x.scenes) + "\n";
-    write_file_atomic(opt.out_dir + "/" + run_folder::kValidation, csv);
+    write_file_atomic(opt.out_dir + "/" + run_folder::kValidation, validation_csv(res.validation));
   };
+}
+}  // namespace
+
+TrainRunResult run_training(const TrainRunOptions& opt) {
+  auto t_start = std::chrono::steady_clock::now();
+  const Recipe recipe = effective_recipe(opt);
+  const TrainConfig& tcfg = recipe.train;
+  const model::ModelConfig& mcfg = recipe.model;
+  const int threads = set_threads(opt.threads);
+  auto dist = Distributed::init(opt.dist ? *opt.dist : DistEnv::from_env(),
+                                std::chrono::milliseconds(static_cast<int64_t>(opt.dist_timeout_s * 1000)));
+  if (opt.resume && dist->is_main()) check_resume(opt, recipe);
+  if (dist->is_main())
+    log_info("train " + mcfg.name + " for " + std::to_string(tcfg.epochs) + " epochs, batch " + std::to_string(tcfg.batch_size) +
+             " x " + std::to_string(dist->world_size()) + " process(es), seed " + std::to_string(tcfg.seed) + ", " +
+             std::to_string(threads) + " threads");
+  seed_everything(tcfg.seed);
+  model::DrivingModel m = model::create_model(mcfg);
+  const torch::Tensor anchors = prepare_model(m, tcfg, dist->is_main());
+  if (dist->active()) {
+    check_ranks_agree(*dist, recipe, anchors, opt.resume);
+    dist->broadcast_module(*m);
+  }
+  const Datasets ds = open_datasets(opt, recipe, m->reads_camera(), *dist);
+  make_dirs(opt.out_dir);
+  if (dist->is_main()) {
+    write_file_atomic(opt.out_dir + "/" + run_folder::kTrainConfig, tcfg.to_yaml());
+    write_file_atomic(opt.out_dir + "/" + run_folder::kModelConfig, mcfg.to_yaml());
+  }
+  TrainOptimizer optim(*m, tcfg.optim, tcfg.schedule, tcfg.epochs);
+  data::PrefetchLoader loader(*ds.train, std::max(1, tcfg.data.num_workers));
+  TrainRunResult res;
+  LoopHooks hooks;
+  if (tcfg.data.prefetch_batches > 0) hooks.prefetch = [&](const std::vector<size_t>& idx) { loader.prefetch(idx); };
+  hooks.compute = loss_hook(m, loader, tcfg, anchors, *dist);
+  hooks.end_of_epoch = validation_hook(opt, tcfg, m, ds.val.get(), *dist, res);
   std::optional<torchutil::BatchStatSumScope> sync_bn;
   if (tcfg.sync_batchnorm && dist->active()) {
     sync_bn.emplace([d = dist.get()](at::Tensor& t) {
@@ -234,7 +289,7 @@ TrainRunResult run_training(const TrainRunOptions& opt) {
     });
     if (dist->is_main()) log_info("SyncBN: BatchNorm statistics over all " + std::to_string(dist->world_size()) + " processes");
   }
-  auto lr = train_loop(*m, optim, *dist, lo, hooks);
+  auto lr = train_loop(*m, optim, *dist, loop_options(opt, recipe, ds.train->size(), dist->is_main()), hooks);
   sync_bn.reset();
   res.epochs = lr.epochs_done;
   res.steps = lr.steps;
@@ -245,9 +300,9 @@ TrainRunResult run_training(const TrainRunOptions& opt) {
     model::save_weights(res.final_weights, *m, mcfg,
                         {{"seed", std::to_string(tcfg.seed)}, {"epochs", std::to_string(res.epochs)},
                          {"git_revision", git_revision()}, {"train_config", tcfg.to_yaml()}});
-    if (train_ds.cache_builds() + train_ds.cache_hits() > 0 && !tcfg.data.feature_cache.empty())
-      log_info("feature cache " + tcfg.data.feature_cache + "/" + train_ds.fingerprint() + ": " +
-               std::to_string(train_ds.cache_hits()) + " hits, " + std::to_string(train_ds.cache_builds()) + " built");
+    if (ds.train->cache_builds() + ds.train->cache_hits() > 0 && !tcfg.data.feature_cache.empty())
+      log_info("feature cache " + tcfg.data.feature_cache + "/" + ds.train->fingerprint() + ": " +
+               std::to_string(ds.train->cache_hits()) + " hits, " + std::to_string(ds.train->cache_builds()) + " built");
   }
   res.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
   return res;

@@ -31,7 +31,10 @@ using ValidationHook = std::function<ValidationScore(model::DrivingModel& model,
 struct TrainRunOptions {
   std::string model_config;  // YAML path
   std::string train_config;  // YAML path
-  std::string data;  // --data SPEC (data/source_spec.h): world:DIR, a bare DIR, ...
+  std::string data;  // --data SPEC (data/source_spec.h): what the other ranks of run_training_local open
+  // The scenes, opened by the caller from `data` (the trainer parses no source spec). The caller
+  // also holds the run folder's RunLock on rank 0 (one writer per run folder): see `prix train`.
+  scene::SceneSourcePtr source;
   std::string out_dir;
   std::string train_split = "train", val_split = "val";
   bool resume = false;
