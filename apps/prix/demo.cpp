@@ -15,6 +15,7 @@
 #include "prix/core/atomic_file.h"
 #include "prix/core/error.h"
 #include "prix/core/log.h"
+#include "prix/core/run_lock.h"
 #include "prix/data/builders.h"
 #include "prix/data/source_spec.h"
 #include "prix/eval/agent.h"
@@ -22,6 +23,7 @@
 #include "prix/eval/drive_runner.h"
 #include "prix/eval/paired_margin.h"
 #include "prix/eval/runner.h"
+#include "prix/report/demo_summary.h"
 #include "prix/report/drive_report.h"
 #include "prix/report/report.h"
 #include "prix/torchutil/runtime.h"
@@ -29,8 +31,7 @@
 #include "prix/train/local_ranks.h"
 #include "prix/train/train_config.h"
 #include "prix/train/trainer.h"
-#include "prix/viz/bev.h"
-#include "prix/viz/camera_overlay.h"
+#include "prix/viz/scene_picture.h"
 #include "prix/viz/png.h"
 #include "prix/world/dataset.h"
 #include "prix/world/world.h"
@@ -67,104 +68,7 @@ using Trajs = std::map<std::string, std::vector<geom::Pose2>>;
 // baselines prix-tiny's margins are given over.
 const char* const kOpenLoopAgents[] = {"prix-tiny", "ego-status-mlp", "constant-velocity", "expert"};
 const std::vector<std::string> kMarginBaselines = {"ego-status-mlp", "constant-velocity"};
-
-nlohmann::ordered_json agent_summary(const std::vector<eval::SceneResult>& res) {
-  const auto sum = eval::summarize(res, eval::ScorerVersion::V1_1);
-  nlohmann::ordered_json j;
-  j["PDMS"] = 100.0 * (sum.valid ? sum.score : 0.0);
-  for (auto& [k, v] : sum.metrics) j[k] = 100.0 * (sum.valid ? v : 0.0);
-  j["scenes"] = sum.valid;
-  j["invalid"] = sum.invalid;
-  return j;
-}
-
-// summary.json's "closed_loop": per agent the drive summary, prix-tiny's margins over the others
-// (CLS and Driving Score, paired by scene, with their standard errors) and the same per scenario kind.
-nlohmann::ordered_json closed_loop_summary(const std::vector<std::pair<std::string, std::vector<eval::RouteResult>>>& driven) {
-  nlohmann::ordered_json j;
-  std::map<std::string, const std::vector<eval::RouteResult>*> by;
-  for (auto& [a, routes] : driven) {
-    by[a] = &routes;
-    j["agents"][a] = eval::drive_summary_json(eval::summarize_routes(routes));
-  }
-  auto margin = [](const std::vector<eval::RouteResult>& x, const std::vector<eval::RouteResult>& y, bool cls) {
-    std::vector<double> d;
-    for (size_t i = 0; i < x.size() && i < y.size(); ++i)
-      d.push_back(cls ? x[i].cls() - y[i].cls() : x[i].driving_score() - y[i].driving_score());
-    return eval::paired_margin_of_differences(d);
-  };
-  for (auto& [a, routes] : driven) {
-    if (a == "prix-tiny") continue;
-    const auto c = margin(*by["prix-tiny"], routes, true), d = margin(*by["prix-tiny"], routes, false);
-    j["margins"]["prix-tiny - " + a] = {{"cls", c.mean}, {"cls_se", c.se}, {"driving_score", d.mean}, {"driving_score_se", d.se},
-                                        {"scenes", c.scenes}};
-  }
-  std::map<std::string, std::map<std::string, std::vector<eval::RouteResult>>> kinds;
-  for (auto& [a, routes] : driven)
-    for (auto& r : routes) kinds[r.scenario][a].push_back(r);
-  for (auto& [kind, per] : kinds)
-    for (auto& [a, routes] : per) {
-      const auto s = eval::summarize_routes(routes);
-      j["by_kind"][kind][a] = {{"cls", s.cls}, {"driving_score", s.driving_score}, {"scenes", s.routes}};
-    }
-  return j;
-}
-
-// The closed-loop table of summary.md.
-std::string closed_loop_markdown(const nlohmann::ordered_json& cl) {
-  std::string md = "\n### Closed loop (15 s per scene at 2 Hz replanning, reactive traffic; docs/closed-loop.md)\n\n"
-                   "| agent | CLS-R | Driving Score | success % | route completion % | comfort % | collisions | red lights | off road |\n"
-                   "|---|---|---|---|---|---|---|---|---|\n";
-  char buf[512];
-  for (auto& [a, j] : cl["agents"].items()) {
-    auto inf = [&](const char* k) { return j["infractions"].contains(k) ? j["infractions"][k].get<int>() : 0; };
-    const int coll = inf("collision_vehicle") + inf("collision_pedestrian") + inf("collision_bicycle") + inf("collision_static");
-    std::snprintf(buf, sizeof buf, "| %s | %.1f | %.1f | %.1f | %.1f | %.1f | %d | %d | %d |\n", a.c_str(), j["cls"].get<double>(),
-                  j["driving_score"].get<double>(), j["success_rate"].get<double>(), j["route_completion"].get<double>(),
-                  j["comfort"].get<double>(), coll, inf("red_light"), inf("off_road"));
-    md += buf;
-  }
-  md += "\nReplays (time slider, cameras) of each agent's worst routes: `drive/report.html`; videos in `drive/videos/`; "
-        "every route in `drive/routes.csv`.\n";
-  md += "\nprix-tiny's closed-loop margin (paired by scene, ± standard error):";
-  for (auto& [k, m] : cl["margins"].items()) {
-    std::snprintf(buf, sizeof buf, " %s: CLS %+.1f ± %.1f, DS %+.1f ± %.1f;", k.substr(std::string("prix-tiny - ").size()).c_str(),
-                  m["cls"].get<double>(), m["cls_se"].get<double>(), m["driving_score"].get<double>(),
-                  m["driving_score_se"].get<double>());
-    md += buf;
-  }
-  md += "\n\n| kind | scenes | prix-tiny CLS / DS | ego-status-mlp CLS / DS | constant-velocity CLS / DS | pdm-closed CLS / DS |\n"
-        "|---|---|---|---|---|---|\n";
-  for (auto& [kind, per] : cl["by_kind"].items()) {
-    md += "| " + kind + " | " + std::to_string(per.begin().value()["scenes"].get<int>()) + " |";
-    for (const char* a : {"prix-tiny", "ego-status-mlp", "constant-velocity", "pdm-closed"}) {
-      if (!per.contains(a)) {
-        md += " - |";
-        continue;
-      }
-      std::snprintf(buf, sizeof buf, " %.1f / %.1f |", per[a]["cls"].get<double>(), per[a]["driving_score"].get<double>());
-      md += buf;
-    }
-    md += "\n";
-  }
-  return md;
-}
-
-// Camera view with trajectories above the BEV picture of the same scene.
-cv::Mat scene_picture(const scene::Scene& s, const std::vector<std::pair<std::string, std::pair<std::vector<geom::Pose2>, cv::Scalar>>>& t) {
-  cv::Mat bgr = viz::stitched_bgr(s, 1024, 256);
-  std::vector<viz::BevTrajectory> extra;
-  int y = 20;
-  for (auto& [name, pc] : t) {
-    viz::draw_trajectory_on_camera(bgr, s.cameras, pc.first, pc.second, 2);
-    extra.push_back({pc.first, pc.second, name, name != "expert"});
-    cv::putText(bgr, name, {10, y}, cv::FONT_HERSHEY_SIMPLEX, 0.55, pc.second, 2, cv::LINE_AA);
-    y += 22;
-  }
-  viz::BevStyle st;
-  st.width = 1024, st.height = 520;
-  return viz::stack_above(bgr, viz::draw_bev(s, st, extra));
-}
+std::vector<std::string> open_loop_agents() { return {std::begin(kOpenLoopAgents), std::end(kOpenLoopAgents)}; }
 
 // One demo run: its settings, then the stages in order (world -> anchors -> trainings ->
 // open-loop scoring -> closed loop -> pictures -> report), each calling the library function
@@ -289,10 +193,12 @@ class DemoRun {
       r.model_config = app::resolve_model_config(t.name);  // the model preset of the same name
       r.train_config = t.recipe;
       r.data = source_->name();
+      r.source = source_;
       r.out_dir = out_ + "/runs/" + t.name;
       r.threads = t.threads;
       r.validate = app::pdms_validation(t.threads);  // what `prix train` validates with
       fs::remove_all(r.out_dir);  // a demo run starts clean (use `prix train --resume` to continue)
+      RunLock lock(r.out_dir);  // what `prix train` holds
       runs_[t.name] = train::run_training_local(r, t.procs);
       app::plot_run_curves(r.out_dir);
       lap("train " + t.name);
@@ -312,7 +218,6 @@ class DemoRun {
                {"constant-velocity", eval::parse_agent("constant-velocity")},
                {"expert", eval::parse_agent("expert")}};
     for (auto& name : {"prix-tiny", "ego-status-mlp"}) planned_[name] = agents_[name]->plan_split(source_, "test");
-    summary_["agents"] = nlohmann::ordered_json::object();
     scene_info_.assign(tokens_.size(), {});
     eval::RunOptions ro;
     ro.threads = threads_;
@@ -330,21 +235,11 @@ class DemoRun {
       agent_fns_[agent] = fn;
       eval::write_navsim_report(out_ + "/eval/" + agent, res, ro, {{"agent", agent}, {"data", world_}, {"split", "test"}},
                                 std::chrono::duration<double>(Clock::now() - te).count());
-      summary_["agents"][agent] = agent_summary(res);
       scored_[agent] = std::move(res);
     }
-    // Per scenario kind: where the cameras help (SceneResult::name is the scenario kind).
-    std::map<std::string, std::map<std::string, std::vector<eval::SceneResult>>> by_kind;  // kind -> agent -> results
-    for (auto& [agent, res] : scored_)
-      for (auto& r : res) by_kind[r.name][agent].push_back(r);
-    for (auto& [kind, per_agent] : by_kind)
-      for (auto& [agent, res] : per_agent) summary_["by_kind"][kind][agent] = agent_summary(res);
-    // The margins the benchmark is about, with their paired standard errors (how far a rerun on
-    // another test split of the same size could move them).
-    for (const auto& other : kMarginBaselines) {
-      const auto m = eval::paired_margin(scored_["prix-tiny"], scored_[other]);
-      summary_["margins"]["prix-tiny - " + other] = {{"PDMS", 100.0 * m.mean}, {"se", 100.0 * m.se}, {"scenes", m.scenes}};
-    }
+    // Per agent, per scenario kind (where the cameras help) and prix-tiny's paired margins.
+    const auto ol = report::open_loop_summary(scored_, open_loop_agents(), "prix-tiny", kMarginBaselines);
+    for (const char* k : {"agents", "by_kind", "margins"}) summary_[k] = ol[k];
     lap("score");
   }
 
@@ -369,10 +264,10 @@ class DemoRun {
     for (auto& [a, routes] : driven) da.push_back({a, agents_[a].get(), &routes});
     report::report_drive_run(out_ + "/drive", wcfg, da, dro.drive, o_.quick ? 1 : 2,
                              {{"data", source_->name()}, {"split", "test"}, {"scenes", std::to_string(n)}}, "prix demo: closed loop");
-    closed_ = closed_loop_summary(driven);
-    summary_["closed_loop"] = closed_["agents"];  // keyed by the agent names of "agents"
-    summary_["closed_loop_margins"] = closed_["margins"];
-    summary_["closed_loop_by_kind"] = closed_["by_kind"];
+    const auto cl = report::closed_loop_summary(driven, "prix-tiny");
+    summary_["closed_loop"] = cl["agents"];  // keyed by the agent names of "agents"
+    summary_["closed_loop_margins"] = cl["margins"];
+    summary_["closed_loop_by_kind"] = cl["by_kind"];
     summary_["closed_loop_scenes"] = n;
     lap("closed loop");
   }
@@ -386,9 +281,9 @@ class DemoRun {
       auto s = source_->load(tok, true);
       if (kinds.count(s.scenario)) continue;
       kinds.insert(s.scenario);
-      auto img = scene_picture(s, {{"expert", {eval::expert_trajectory(s), cv::Scalar(60, 200, 60)}},
-                                   {"prix-tiny", {planned_["prix-tiny"].at(tok), cv::Scalar(0, 220, 255)}},
-                                   {"ego-status-mlp", {planned_["ego-status-mlp"].at(tok), cv::Scalar(220, 80, 220)}}});
+      auto img = viz::scene_picture(s, {{eval::expert_trajectory(s), cv::Scalar(60, 200, 60), "expert", false},
+                                        {planned_["prix-tiny"].at(tok), cv::Scalar(0, 220, 255), "prix-tiny", true},
+                                        {planned_["ego-status-mlp"].at(tok), cv::Scalar(220, 80, 220), "ego-status-mlp", true}});
       const std::string p = "pictures/" + s.scenario + "_" + tok + ".png";
       viz::write_png(out_ + "/" + p, img);
       pictures_.push_back(p);
@@ -420,7 +315,7 @@ class DemoRun {
     summary["report"] = "report.html";
     write_file_atomic(out_ + "/summary.json", summary.dump(2) + "\n");
     write_html();
-    const std::string md = summary_markdown(wall);
+    const std::string md = report::demo_markdown(summary, open_loop_agents(), kMarginBaselines);
     write_file_atomic(out_ + "/summary.md", md);
     std::printf("\n%s", md.substr(0, md.find("\n## Training")).c_str());
     std::printf("report: %s/report.html (summary.md, summary.json, pictures/, runs/, eval/; closed loop: drive/report.html)\n", out_.c_str());
@@ -442,52 +337,6 @@ class DemoRun {
     for (auto& w : st.warnings) log_warn("demo: report: " + w);
   }
 
-  std::string summary_markdown(double wall) {
-    std::string md = "# prix demo\n\nSynthetic world, " + std::to_string(scenes_) + " scenes (seed " + std::to_string(o_.seed) +
-                     "), PDMS (NAVSIM v1.1 rules) on the " + std::to_string(tokens_.size()) + "-scene test split, 0-100.\n\n" +
-                     (curated_ ? "Curated as NAVSIM curates its splits: of " + std::to_string(curation_.candidates) +
-                                    " generated scenes, the " + std::to_string(curation_.kept) +
-                                    " that constant velocity fails (PDMS < 0.8) and the expert passes (PDMS >= 0.8) are kept.\n\n"
-                              : std::string("Not curated (--no-curate): every generated scene.\n\n")) +
-                     "| agent | PDMS | NC | DAC | DDC | TTC | EP | C |\n|---|---|---|---|---|---|---|---|\n";
-    char buf[256];
-    for (auto& [name, j] : summary_["agents"].items()) {
-      std::snprintf(buf, sizeof buf, "| %s | %.1f | %.1f | %.1f | %.1f | %.1f | %.1f | %.1f |\n", name.c_str(), j["PDMS"].get<double>(),
-                    j["NC"].get<double>(), j["DAC"].get<double>(), j["DDC"].get<double>(), j["TTC"].get<double>(), j["EP"].get<double>(),
-                    j["C"].get<double>());
-      md += buf;
-    }
-    md += "\nprix-tiny's margin (mean of the per-scene differences ± its paired standard error):";
-    for (size_t i = 0; i < kMarginBaselines.size(); ++i) {
-      const auto& j = summary_["margins"]["prix-tiny - " + kMarginBaselines[i]];
-      std::snprintf(buf, sizeof buf, " over %s %+.1f ± %.1f PDMS%s", kMarginBaselines[i].c_str(), j["PDMS"].get<double>(),
-                    j["se"].get<double>(), i + 1 < kMarginBaselines.size() ? ";" : ".\n");
-      md += buf;
-    }
-    const std::vector<std::string> agents(std::begin(kOpenLoopAgents), std::end(kOpenLoopAgents));
-    md += "\n### PDMS per scenario kind\n\n| kind | scenes |";
-    for (auto& a : agents) md += " " + a + " |";
-    md += "\n|---|---|";
-    for (size_t i = 0; i < agents.size(); ++i) md += "---|";
-    md += "\n";
-    for (auto& [kind, j] : summary_["by_kind"].items()) {
-      md += "| " + kind + " | " + std::to_string(j["prix-tiny"]["scenes"].get<int>()) + " |";
-      for (auto& a : agents) {
-        std::snprintf(buf, sizeof buf, " %.1f |", j[a]["PDMS"].get<double>());
-        md += buf;
-      }
-      md += "\n";
-    }
-    md += closed_loop_markdown(closed_);
-    std::snprintf(buf, sizeof buf, "\nWall time %.0f s on %d threads.\n\n", wall, threads_);
-    md += buf;
-    md += "## Training\n\n![prix-tiny losses](runs/prix-tiny/loss_curves.png)\n\n![ego-status MLP losses](runs/ego-status-mlp/loss_curves.png)\n\n";
-    md += "## Planned (yellow: prix-tiny, magenta: ego-status MLP) vs expert (green)\n\n";
-    for (auto& p : pictures_) md += "![](" + p + ")\n\n";
-    md += "Per-agent reports (scenes.csv with the reason of every zero, worst scenes): `eval/<agent>/`.\n";
-    return md;
-  }
-
   const Opts& o_;
   Clock::time_point t0_, last_;
   int threads_ = 0, scenes_ = 0, procs_ = 1, num_anchors_ = 20;
@@ -503,7 +352,7 @@ class DemoRun {
   std::map<std::string, std::vector<eval::SceneResult>> scored_;  // agent -> per-scene results
   std::map<std::string, eval::AgentFn> agent_fns_;
   std::vector<report::SceneInfo> scene_info_;
-  nlohmann::ordered_json timing_, summary_, closed_;
+  nlohmann::ordered_json timing_, summary_;
 };
 
 prix::app::Verb v("demo", prix::app::tensor_verb_help("demo"), [](CLI::App& sub) {

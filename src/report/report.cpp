@@ -184,43 +184,43 @@ struct Picture {
   std::string warning;
 };
 
-// Everything the scene view draws for one picture scene.
-Picture picture_scene(size_t i, const ReportInput& in, const ReportOptions& opt, const std::string& files_dir,
-                      const std::string& files_rel) {
-  Picture out;
-  json& j = out.j;
-  std::optional<scene::Scene> sc;
-  std::string why_no_images;
+// The picture scene's data: the scene (with its cameras) where it loads, and a scorer (the
+// results' own, else built from the scene); why there are no images when there are none.
+struct PictureInputs {
+  std::optional<scene::Scene> scene;
+  std::shared_ptr<const eval::SceneScorer> scorer;
+  std::string why_no_images, warning;
+};
+
+PictureInputs picture_inputs(size_t i, const ReportInput& in) {
+  PictureInputs p;
   if (in.load_scene) {
     try {
-      sc = in.load_scene(i);
+      p.scene = in.load_scene(i);
     } catch (const std::exception& e) {
-      why_no_images = std::string("scene could not be loaded: ") + e.what();
+      p.why_no_images = std::string("scene could not be loaded: ") + e.what();
     }
   } else {
-    why_no_images = "this run keeps no camera images";
+    p.why_no_images = "this run keeps no camera images";
   }
-  std::shared_ptr<const eval::SceneScorer> scorer;
   for (auto& a : in.agents)
     if ((*a.results)[i].scorer) {
-      scorer = (*a.results)[i].scorer;
+      p.scorer = (*a.results)[i].scorer;
       break;
     }
-  if (!scorer && sc) {
+  if (!p.scorer && p.scene) {
     try {
-      scorer = std::make_shared<eval::SceneScorer>(*sc, in.version);
+      p.scorer = std::make_shared<eval::SceneScorer>(*p.scene, in.version);
     } catch (const std::exception& e) {
-      out.warning = std::string("scorer: ") + e.what();
+      p.warning = std::string("scorer: ") + e.what();
     }
   }
-  if (!sc && !scorer) {
-    j["error"] = why_no_images.empty() ? "no scene data" : why_no_images;
-    out.warning = j["error"];
-    return out;
-  }
-  const Pose2 ego = sc ? sc->current().rear_axle : scorer->cache().ego.rear_axle;
-  // ---- BEV ----
-  json bev;
+  return p;
+}
+
+// The BEV's map layers in the ego frame, clipped and simplified: from the scene's map, else the
+// scorer's drivable area.
+json bev_map_json(const scene::Scene* sc, const eval::SceneScorer* scorer, const Pose2& ego) {
   json map = json::array();
   auto add = [&](const char* layer, const std::vector<Vec2>& g, bool closed = true) {
     if (g.size() < 2) return;
@@ -251,36 +251,133 @@ Picture picture_scene(size_t i, const ReportInput& in, const ReportOptions& opt,
           : p.layer == eval::MapLayer::Intersection ? "intersection"
           : (p.layer == eval::MapLayer::Lane || p.layer == eval::MapLayer::LaneConnector) ? "lane_area" : "road",
           p.ring);
-  bev["map"] = map;
-  if (scorer) {
-    const auto& c = scorer->cache();
-    json route = json::array();
-    double last = -1e9;
-    for (size_t k = 0; k < c.centerline.states.size(); ++k)
-      if (k + 1 == c.centerline.states.size() || c.centerline.progress[k] - last >= 2.0) {
-        route.push_back(pt(geom::to_local(ego, Vec2{c.centerline.states[k].x, c.centerline.states[k].y})));
-        last = c.centerline.progress[k];
-      }
-    bev["route"] = route;
-    // Objects at t = 0 with the path of their centres over the scored 4 s.
-    const auto& obs = c.observation;
-    json objs = json::array();
-    if (obs.num_steps() > 0)
-      for (auto& o : obs.at(0)) {
-        json f = json::array();
-        for (int t = 0; t <= std::min(40, obs.num_steps() - 1); t += 5)
-          for (auto& q : obs.at(t))
-            if (q.token == o.token) f.push_back(pt(geom::to_local(ego, q.centroid)));
-        objs.push_back({{"id", o.token},
-                        {"type", o.red_light ? std::string("red_light") : std::string(scene::agent_type_name(o.type))},
-                        {"p", ring_json(o.ring, ego)},
-                        {"f", f}});
-      }
-    bev["objects"] = objs;
-    json pdm = json::array();
-    for (auto& s : scorer->pdm_states()) pdm.push_back(pt(geom::to_local(ego, Vec2{s.x, s.y})));
-    bev["pdm"] = pdm;
+  return map;
+}
+
+// What the scorer knows: the route (a point every 2 m), the objects at t = 0 with the path of
+// their centres over the scored 4 s, and PDM-Closed's states.
+void add_scorer_layers(json& bev, const eval::SceneScorer& scorer, const Pose2& ego) {
+  const auto& c = scorer.cache();
+  json route = json::array();
+  double last = -1e9;
+  for (size_t k = 0; k < c.centerline.states.size(); ++k)
+    if (k + 1 == c.centerline.states.size() || c.centerline.progress[k] - last >= 2.0) {
+      route.push_back(pt(geom::to_local(ego, Vec2{c.centerline.states[k].x, c.centerline.states[k].y})));
+      last = c.centerline.progress[k];
+    }
+  bev["route"] = route;
+  const auto& obs = c.observation;
+  json objs = json::array();
+  if (obs.num_steps() > 0)
+    for (auto& o : obs.at(0)) {
+      json f = json::array();
+      for (int t = 0; t <= std::min(40, obs.num_steps() - 1); t += 5)
+        for (auto& q : obs.at(t))
+          if (q.token == o.token) f.push_back(pt(geom::to_local(ego, q.centroid)));
+      objs.push_back({{"id", o.token},
+                      {"type", o.red_light ? std::string("red_light") : std::string(scene::agent_type_name(o.type))},
+                      {"p", ring_json(o.ring, ego)},
+                      {"f", f}});
+    }
+  bev["objects"] = objs;
+  json pdm = json::array();
+  for (auto& s : scorer.pdm_states()) pdm.push_back(pt(geom::to_local(ego, Vec2{s.x, s.y})));
+  bev["pdm"] = pdm;
+}
+
+// One agent on the picture scene: its simulated path, its plan (replanned where the agent can,
+// else read off the simulated path) and its failures with the ego box (and object) at that step.
+json agent_json(const AgentRun& a, size_t i, const ReportInput& in, const PictureInputs& pin, const Pose2& ego,
+                std::vector<Pose2>* plan_out) {
+  const auto& r = (*a.results)[i];
+  json aj;
+  aj["name"] = a.name;
+  if (!r.valid) {
+    aj["invalid"] = r.error;
+    return aj;
   }
+  json sim = json::array();
+  for (auto& s : r.simulated) sim.push_back(pt(geom::to_local(ego, Vec2{s.x, s.y})));
+  aj["sim"] = sim;
+  std::vector<Pose2> plan;
+  bool replanned = false;
+  if (a.plan && pin.scene && pin.scorer) {
+    try {
+      plan = a.plan(*pin.scene, *pin.scorer);
+      replanned = true;
+    } catch (const std::exception&) {
+    }
+  }
+  if (!replanned) plan = plan_from_simulated(r.simulated, ego);
+  aj["plan"] = poses_json(plan);
+  aj["plan_source"] = replanned ? "planned" : "simulated";
+  *plan_out = plan;
+  json fl = json::array();
+  const eval::SceneScorer* scorer = pin.scorer.get();
+  for (auto& f : failures(r.row, in.version, scorer, &r.simulated)) {
+    json fj{{"m", f.metric}, {"text", f.text}, {"step", f.step}};
+    if (f.step >= 0 && f.step < (int)r.simulated.size()) {
+      const auto& s = r.simulated[f.step];
+      auto e = eval::ego_coords(s.x, s.y, s.heading);
+      fj["ego"] = ring_json({e.c[0], e.c[1], e.c[2], e.c[3]}, ego);
+      const std::string tok = f.metric == "NC" ? r.row.collision_token : f.metric == "TTC" ? r.row.ttc_token : "";
+      if (scorer && !tok.empty() && f.step < scorer->cache().observation.num_steps())
+        for (auto& o : scorer->cache().observation.at(f.step))
+          if (o.token == tok) fj["obj"] = ring_json(o.ring, ego);
+    }
+    fl.push_back(fj);
+  }
+  aj["failures"] = fl;
+  return aj;
+}
+
+// The cameras, resized to max_image_width and written as JPEGs beside the page, with the expert's
+// and each plan's line on each.
+json cameras_json(const scene::Scene& sc, size_t i, const ReportOptions& opt, const std::string& files_dir,
+                  const std::string& files_rel, const std::vector<Pose2>& expert,
+                  const std::vector<std::pair<std::string, std::vector<Pose2>>>& plans, int* images) {
+  json cams = json::array();
+  for (auto& c : sc.cameras) {
+    if (c.image_rgb.empty() || c.width <= 0 || c.height <= 0 || c.image_rgb.size() != (size_t)c.width * c.height * 3) continue;
+    const double scale = std::min(1.0, (double)opt.max_image_width / c.width);
+    const int w = std::max(1, (int)std::lround(c.width * scale)), h = std::max(1, (int)std::lround(c.height * scale));
+    cv::Mat rgb(c.height, c.width, CV_8UC3, const_cast<uint8_t*>(c.image_rgb.data())), bgr, small;
+    cv::cvtColor(rgb, bgr, cv::COLOR_RGB2BGR);
+    if (scale < 1.0)
+      cv::resize(bgr, small, cv::Size(w, h), 0, 0, cv::INTER_AREA);
+    else
+      small = bgr;
+    const std::string name = "s" + std::to_string(i) + "_" + c.name + ".jpg";
+    write_file_atomic(files_dir + "/" + name, encode_jpeg(small.data, small.cols, small.rows, 3, small.step[0], opt.jpeg_quality, name));
+    ++*images;
+    json cj{{"name", c.name}, {"src", files_rel + "/" + name}, {"w", w}, {"h", h}};
+    json lines;
+    if (!expert.empty()) lines["expert"] = camera_lines(c, expert, scale);
+    for (auto& [name_, p] : plans) lines[name_] = camera_lines(c, p, scale);
+    cj["lines"] = lines;
+    cams.push_back(cj);
+  }
+  return cams;
+}
+
+// Everything the scene view draws for one picture scene.
+Picture picture_scene(size_t i, const ReportInput& in, const ReportOptions& opt, const std::string& files_dir,
+                      const std::string& files_rel) {
+  Picture out;
+  json& j = out.j;
+  PictureInputs pin = picture_inputs(i, in);
+  out.warning = pin.warning;
+  const auto& sc = pin.scene;
+  const auto& scorer = pin.scorer;
+  if (!sc && !scorer) {
+    j["error"] = pin.why_no_images.empty() ? "no scene data" : pin.why_no_images;
+    out.warning = j["error"];
+    return out;
+  }
+  const Pose2 ego = sc ? sc->current().rear_axle : scorer->cache().ego.rear_axle;
+  json bev;
+  bev["map"] = bev_map_json(sc ? &*sc : nullptr, scorer.get(), ego);
+  if (scorer) add_scorer_layers(bev, *scorer, ego);
   std::vector<Pose2> expert;
   if (sc && sc->ego.size() >= (size_t)sc->current_index + 9) expert = sc->future_trajectory(8);
   bev["expert"] = poses_json(expert);
@@ -288,83 +385,19 @@ Picture picture_scene(size_t i, const ReportInput& in, const ReportOptions& opt,
     auto e = geom::box_corners(geom::ego_box(Pose2{0, 0, 0}));
     bev["ego"] = json::array({pt(e[0]), pt(e[1]), pt(e[2]), pt(e[3])});
   }
-  // Per agent: simulated path, plan, failures with the ego box (and object) at that step.
   json agents = json::array();
   std::vector<std::pair<std::string, std::vector<Pose2>>> plans;
   for (auto& a : in.agents) {
-    const auto& r = (*a.results)[i];
-    json aj;
-    aj["name"] = a.name;
-    if (!r.valid) {
-      aj["invalid"] = r.error;
-      agents.push_back(aj);
-      continue;
-    }
-    json sim = json::array();
-    for (auto& s : r.simulated) sim.push_back(pt(geom::to_local(ego, Vec2{s.x, s.y})));
-    aj["sim"] = sim;
     std::vector<Pose2> plan;
-    bool replanned = false;
-    if (a.plan && sc && scorer) {
-      try {
-        plan = a.plan(*sc, *scorer);
-        replanned = true;
-      } catch (const std::exception&) {
-      }
-    }
-    if (!replanned) plan = plan_from_simulated(r.simulated, ego);
-    aj["plan"] = poses_json(plan);
-    aj["plan_source"] = replanned ? "planned" : "simulated";
-    plans.emplace_back(a.name, plan);
-    json fl = json::array();
-    for (auto& f : failures(r.row, in.version, scorer.get(), &r.simulated)) {
-      json fj{{"m", f.metric}, {"text", f.text}, {"step", f.step}};
-      if (f.step >= 0 && f.step < (int)r.simulated.size()) {
-        const auto& s = r.simulated[f.step];
-        auto e = eval::ego_coords(s.x, s.y, s.heading);
-        fj["ego"] = ring_json({e.c[0], e.c[1], e.c[2], e.c[3]}, ego);
-        const std::string tok = f.metric == "NC" ? r.row.collision_token : f.metric == "TTC" ? r.row.ttc_token : "";
-        if (scorer && !tok.empty() && f.step < scorer->cache().observation.num_steps())
-          for (auto& o : scorer->cache().observation.at(f.step))
-            if (o.token == tok) fj["obj"] = ring_json(o.ring, ego);
-      }
-      fl.push_back(fj);
-    }
-    aj["failures"] = fl;
+    json aj = agent_json(a, i, in, pin, ego, &plan);
+    if (!aj.contains("invalid")) plans.emplace_back(a.name, plan);
     agents.push_back(aj);
   }
   bev["agents"] = agents;
   j["bev"] = bev;
-  // ---- cameras ----
-  json cams = json::array();
-  if (sc) {
-    bool any = false;
-    for (auto& c : sc->cameras) {
-      if (c.image_rgb.empty() || c.width <= 0 || c.height <= 0 ||
-          c.image_rgb.size() != (size_t)c.width * c.height * 3)
-        continue;
-      any = true;
-      const double scale = std::min(1.0, (double)opt.max_image_width / c.width);
-      const int w = std::max(1, (int)std::lround(c.width * scale)), h = std::max(1, (int)std::lround(c.height * scale));
-      cv::Mat rgb(c.height, c.width, CV_8UC3, const_cast<uint8_t*>(c.image_rgb.data())), bgr, small;
-      cv::cvtColor(rgb, bgr, cv::COLOR_RGB2BGR);
-      if (scale < 1.0)
-        cv::resize(bgr, small, cv::Size(w, h), 0, 0, cv::INTER_AREA);
-      else
-        small = bgr;
-      const std::string name = "s" + std::to_string(i) + "_" + c.name + ".jpg";
-      write_file_atomic(files_dir + "/" + name,
-                        encode_jpeg(small.data, small.cols, small.rows, 3, small.step[0], opt.jpeg_quality, name));
-      ++out.images;
-      json cj{{"name", c.name}, {"src", files_rel + "/" + name}, {"w", w}, {"h", h}};
-      json lines;
-      if (!expert.empty()) lines["expert"] = camera_lines(c, expert, scale);
-      for (auto& [name_, p] : plans) lines[name_] = camera_lines(c, p, scale);
-      cj["lines"] = lines;
-      cams.push_back(cj);
-    }
-    if (!any) why_no_images = "this scene carries none";
-  }
+  json cams = sc ? cameras_json(*sc, i, opt, files_dir, files_rel, expert, plans, &out.images) : json::array();
+  std::string why_no_images = pin.why_no_images;
+  if (sc && cams.empty()) why_no_images = "this scene carries none";
   j["cameras"] = cams;
   if (cams.empty()) j["no_images"] = why_no_images;
   return out;
@@ -402,6 +435,129 @@ std::string replace_once(std::string s, const std::string& key, const std::strin
 }
 }  // namespace
 
+namespace {
+// The page's metadata rows.
+json meta_json(const ReportInput& in, size_t n, bool v2) {
+  json meta = json::array();
+  meta.push_back({"metric", std::string(v2 ? "EPDMS" : "PDMS")});
+  meta.push_back({"scorer version", std::string(v2 ? "navsim-v2.2" : "navsim-v1.1")});
+  for (auto& [k, v] : in.meta) meta.push_back({k, v});
+  meta.push_back({"scenes", std::to_string(n)});
+  meta.push_back({"prix", prix_version()});
+  meta.push_back({"date", utc_now()});
+  return meta;
+}
+
+// Per agent: the summary, every scene's score, metrics, failed-metric mask and first reason, and
+// the summaries per scenario kind.
+json agent_table_json(const AgentRun& a, size_t n, const std::map<std::string, std::vector<size_t>>& by_kind,
+                      eval::ScorerVersion version) {
+  const auto& names = metric_names(version);
+  const auto& res = *a.results;
+  json aj;
+  aj["name"] = a.name;
+  aj["summary"] = summary_json(res, nullptr, version);
+  json valid = json::array(), score = json::array(), pdm = json::array(), ep_raw = json::array(), failed = json::array(),
+       reason = json::array();
+  std::map<std::string, json> cols;
+  for (auto& c : names) cols[c] = json::array();
+  for (size_t i = 0; i < n; ++i) {
+    const auto& r = res[i];
+    valid.push_back(r.valid ? 1 : 0);
+    if (!r.valid) {
+      score.push_back(nullptr), pdm.push_back(nullptr), ep_raw.push_back(nullptr), failed.push_back(0);
+      for (auto& c : names) cols[c].push_back(nullptr);
+      reason.push_back("invalid: " + r.error);
+      continue;
+    }
+    score.push_back(number(r.row.score));
+    pdm.push_back(number(r.pdm_row.score));
+    ep_raw.push_back(number(r.row.progress_raw));
+    for (auto& c : names) cols[c].push_back(number(metric_value(r.row, c)));
+    auto fl = failures(r.row, version, r.scorer.get(), &r.simulated);
+    int mask = 0;
+    for (auto& f : fl)
+      for (size_t m = 0; m < names.size(); ++m)
+        if (names[m] == f.metric) mask |= 1 << m;
+    failed.push_back(mask);
+    reason.push_back(fl.empty() ? std::string() : fl.front().metric + ": " + fl.front().text);
+  }
+  aj["valid"] = valid;
+  aj["score"] = score;
+  aj["pdm"] = pdm;
+  aj["ep_raw"] = ep_raw;
+  for (auto& c : names) aj["m"][c] = cols[c];
+  aj["failed"] = failed;
+  aj["reason"] = reason;
+  json kinds;
+  for (auto& [k, idx] : by_kind) kinds[k] = summary_json(res, &idx, version);
+  aj["by_kind"] = kinds;
+  return aj;
+}
+
+// The picture scenes: the first agent's worst `worst_images` valid scenes (lowest score first),
+// then a seeded sample of `sample_images` others in scene order. Returns the rule in words.
+std::string picture_picks(const ReportInput& in, size_t n, const ReportOptions& opt, std::vector<size_t>& pick, size_t& n_worst) {
+  const auto& res = *in.agents[0].results;
+  std::vector<size_t> order;
+  for (size_t i = 0; i < n; ++i)
+    if (res[i].valid) order.push_back(i);
+  std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) {
+    const double sa = std::isfinite(res[a].row.score) ? res[a].row.score : -1, sb = std::isfinite(res[b].row.score) ? res[b].row.score : -1;
+    return sa < sb;
+  });
+  std::vector<char> taken(n, 0);
+  for (size_t k = 0; k < order.size() && (int)pick.size() < std::max(0, opt.worst_images); ++k) pick.push_back(order[k]), taken[order[k]] = 1;
+  n_worst = pick.size();
+  std::vector<size_t> rest;
+  for (size_t i = 0; i < n; ++i)
+    if (!taken[i]) rest.push_back(i);
+  uint64_t s = opt.seed ^ 0x5052495852505254ull;
+  for (size_t k = rest.size(); k > 1; --k) std::swap(rest[k - 1], rest[splitmix(s) % k]);
+  const size_t m = std::min(rest.size(), (size_t)std::max(0, opt.sample_images));
+  std::vector<size_t> sample(rest.begin(), rest.begin() + m);
+  std::sort(sample.begin(), sample.end());
+  for (size_t i : sample) pick.push_back(i);
+  return "pictures for the " + std::to_string(std::min<size_t>(order.size(), std::max(0, opt.worst_images))) + " lowest " +
+         in.agents[0].name + " scores and a sample of " + std::to_string(m) + " other scenes (seed " + std::to_string(opt.seed) + ")";
+}
+
+json charts_json(const std::vector<Chart>& in_charts) {
+  json charts = json::array();
+  for (auto& c : in_charts) {
+    json cj{{"title", c.title}, {"x", c.x_label}, {"y", c.y_label}, {"log_y", c.log_y}};
+    json ser = json::array();
+    for (auto& s : c.series) {
+      json pts = json::array();
+      for (auto& [x, y] : s.points)
+        if (std::isfinite(x) && std::isfinite(y) && (!c.log_y || y > 0)) pts.push_back(json::array({x, y}));
+      if (!pts.empty()) ser.push_back({{"name", s.name}, {"p", pts}});
+    }
+    cj["series"] = ser;
+    charts.push_back(cj);
+  }
+  return charts;
+}
+
+// The page: the template with the data, scripts, styles and the escaped title put in.
+std::string page_html(const json& d, const ReportInput& in) {
+  const std::string data = json_for_script(d.dump(-1, ' ', false, json::error_handler_t::replace));
+  std::string html = assets::kTemplate;
+  std::string title = in.title;
+  for (auto& [k, v] : in.meta)
+    if (k == "agent" || k == "dataset") title += " · " + v;
+  std::string esc;
+  for (char c : title) esc += c == '<' ? "&lt;" : c == '>' ? "&gt;" : c == '&' ? "&amp;" : std::string(1, c);
+  // Last placeholder first: each is found at its template position before anything inserted
+  // after it, so a name holding "{{DATA}}" cannot take the data's place.
+  html = replace_once(html, "{{JS}}", assets::kJs);
+  html = replace_once(html, "{{DATA}}", data);
+  html = replace_once(html, "{{CSS}}", assets::kCss);
+  html = replace_once(html, "{{TITLE}}", esc);
+  return html;
+}
+}  // namespace
+
 ReportStats write_html_report(const std::string& dir, const ReportInput& in, const ReportOptions& opt) {
   if (in.agents.empty()) throw Error("report: no agents");
   const size_t n = in.agents[0].results ? in.agents[0].results->size() : 0;
@@ -418,24 +574,15 @@ ReportStats write_html_report(const std::string& dir, const ReportInput& in, con
   const std::string files_dir = dir + "/" + files_rel;
   fs::remove_all(files_dir);
   make_dirs(files_dir);
-  const auto& names = metric_names(in.version);
   const bool v2 = in.version == eval::ScorerVersion::V2_2;
 
   json d;
   d["format"] = "prix-report/1";
   d["title"] = in.title;
   d["score_name"] = v2 ? "EPDMS" : "PDMS";
-  d["metrics"] = names;
-  json meta = json::array();
-  meta.push_back({"metric", std::string(v2 ? "EPDMS" : "PDMS")});
-  meta.push_back({"scorer version", std::string(v2 ? "navsim-v2.2" : "navsim-v1.1")});
-  for (auto& [k, v] : in.meta) meta.push_back({k, v});
-  meta.push_back({"scenes", std::to_string(n)});
-  meta.push_back({"prix", prix_version()});
-  meta.push_back({"date", utc_now()});
-  d["meta"] = meta;
+  d["metrics"] = metric_names(in.version);
+  d["meta"] = meta_json(in, n, v2);
 
-  // ---- scenes ----
   json tok = json::array(), kind = json::array(), weather = json::array();
   std::map<std::string, std::vector<size_t>> by_kind;
   for (size_t i = 0; i < n; ++i) {
@@ -449,80 +596,13 @@ ReportStats write_html_report(const std::string& dir, const ReportInput& in, con
   }
   d["scenes"] = {{"token", tok}, {"kind", kind}, {"weather", weather}};
 
-  // ---- per agent ----
   json agents = json::array();
-  for (auto& a : in.agents) {
-    const auto& res = *a.results;
-    json aj;
-    aj["name"] = a.name;
-    aj["summary"] = summary_json(res, nullptr, in.version);
-    json valid = json::array(), score = json::array(), pdm = json::array(), ep_raw = json::array(), failed = json::array(),
-         reason = json::array();
-    std::map<std::string, json> cols;
-    for (auto& c : names) cols[c] = json::array();
-    for (size_t i = 0; i < n; ++i) {
-      const auto& r = res[i];
-      valid.push_back(r.valid ? 1 : 0);
-      if (!r.valid) {
-        score.push_back(nullptr), pdm.push_back(nullptr), ep_raw.push_back(nullptr), failed.push_back(0);
-        for (auto& c : names) cols[c].push_back(nullptr);
-        reason.push_back("invalid: " + r.error);
-        continue;
-      }
-      score.push_back(number(r.row.score));
-      pdm.push_back(number(r.pdm_row.score));
-      ep_raw.push_back(number(r.row.progress_raw));
-      for (auto& c : names) cols[c].push_back(number(metric_value(r.row, c)));
-      auto fl = failures(r.row, in.version, r.scorer.get(), &r.simulated);
-      int mask = 0;
-      for (auto& f : fl)
-        for (size_t m = 0; m < names.size(); ++m)
-          if (names[m] == f.metric) mask |= 1 << m;
-      failed.push_back(mask);
-      reason.push_back(fl.empty() ? std::string() : fl.front().metric + ": " + fl.front().text);
-    }
-    aj["valid"] = valid;
-    aj["score"] = score;
-    aj["pdm"] = pdm;
-    aj["ep_raw"] = ep_raw;
-    for (auto& c : names) aj["m"][c] = cols[c];
-    aj["failed"] = failed;
-    aj["reason"] = reason;
-    json kinds;
-    for (auto& [k, idx] : by_kind) kinds[k] = summary_json(res, &idx, in.version);
-    aj["by_kind"] = kinds;
-    agents.push_back(aj);
-  }
+  for (auto& a : in.agents) agents.push_back(agent_table_json(a, n, by_kind, in.version));
   d["agents"] = agents;
 
-  // ---- picture scenes: the worst of the first agent, then a seeded sample ----
   std::vector<size_t> pick;
   size_t n_worst = 0;
-  {
-    const auto& res = *in.agents[0].results;
-    std::vector<size_t> order;
-    for (size_t i = 0; i < n; ++i)
-      if (res[i].valid) order.push_back(i);
-    std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) {
-      const double sa = std::isfinite(res[a].row.score) ? res[a].row.score : -1, sb = std::isfinite(res[b].row.score) ? res[b].row.score : -1;
-      return sa < sb;
-    });
-    std::vector<char> taken(n, 0);
-    for (size_t k = 0; k < order.size() && (int)pick.size() < std::max(0, opt.worst_images); ++k) pick.push_back(order[k]), taken[order[k]] = 1;
-    n_worst = pick.size();
-    std::vector<size_t> rest;
-    for (size_t i = 0; i < n; ++i)
-      if (!taken[i]) rest.push_back(i);
-    uint64_t s = opt.seed ^ 0x5052495852505254ull;
-    for (size_t k = rest.size(); k > 1; --k) std::swap(rest[k - 1], rest[splitmix(s) % k]);
-    const size_t m = std::min(rest.size(), (size_t)std::max(0, opt.sample_images));
-    std::vector<size_t> sample(rest.begin(), rest.begin() + m);
-    std::sort(sample.begin(), sample.end());
-    for (size_t i : sample) pick.push_back(i);
-    d["picture_rule"] = "pictures for the " + std::to_string(std::min<size_t>(order.size(), std::max(0, opt.worst_images))) +
-                        " lowest " + in.agents[0].name + " scores and a sample of " + std::to_string(m) + " other scenes (seed " +
-                        std::to_string(opt.seed) + ")";
-  }
+  d["picture_rule"] = picture_picks(in, n, opt, pick, n_worst);
   json details = json::object();
   for (size_t k = 0; k < pick.size(); ++k) {
     const size_t i = pick[k];
@@ -540,36 +620,8 @@ ReportStats write_html_report(const std::string& dir, const ReportInput& in, con
   }
   st.picture_scenes = pick.size();
   d["details"] = details;
-
-  // ---- charts ----
-  json charts = json::array();
-  for (auto& c : in.charts) {
-    json cj{{"title", c.title}, {"x", c.x_label}, {"y", c.y_label}, {"log_y", c.log_y}};
-    json ser = json::array();
-    for (auto& s : c.series) {
-      json pts = json::array();
-      for (auto& [x, y] : s.points)
-        if (std::isfinite(x) && std::isfinite(y) && (!c.log_y || y > 0)) pts.push_back(json::array({x, y}));
-      if (!pts.empty()) ser.push_back({{"name", s.name}, {"p", pts}});
-    }
-    cj["series"] = ser;
-    charts.push_back(cj);
-  }
-  d["charts"] = charts;
-
-  const std::string data = json_for_script(d.dump(-1, ' ', false, json::error_handler_t::replace));
-  std::string html = assets::kTemplate;
-  std::string title = in.title;
-  for (auto& [k, v] : in.meta)
-    if (k == "agent" || k == "dataset") title += " · " + v;
-  std::string esc;
-  for (char c : title) esc += c == '<' ? "&lt;" : c == '>' ? "&gt;" : c == '&' ? "&amp;" : std::string(1, c);
-  // Last placeholder first: each is found at its template position before anything inserted
-  // after it, so a name holding "{{DATA}}" cannot take the data's place.
-  html = replace_once(html, "{{JS}}", assets::kJs);
-  html = replace_once(html, "{{DATA}}", data);
-  html = replace_once(html, "{{CSS}}", assets::kCss);
-  html = replace_once(html, "{{TITLE}}", esc);
+  d["charts"] = charts_json(in.charts);
+  const std::string html = page_html(d, in);
   write_file_atomic(dir + "/report.html", html);
   st.html_bytes = html.size();
   return st;
