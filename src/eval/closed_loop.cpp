@@ -22,11 +22,15 @@ double RouteResult::driving_score() const { return failed ? 0.0 : 100.0 * scores
 
 namespace {
 
-// The tracker's state as the world's ego state (ego-frame velocity / acceleration).
+// The tracker's state as the world's ego state (ego-frame velocity / acceleration), the agent's
+// status from then on. Lateral acceleration is the bicycle's centripetal v * yaw rate (= v^2 kappa),
+// as the world's scenes give it (v^2 kappa of the path): the tracker's own `ay` is nuPlan's state
+// bookkeeping, always 0, and a status reading 0 in every bend told the planners the road was
+// straight (both learned planners read the bend off it and under-steered from the second plan on).
 scene::EgoState ego_state_of(const SimState& s, int64_t time_us) {
   scene::EgoState e;
   e.rear_axle = {s.x, s.y, s.heading};
-  e.vx = s.vx, e.vy = s.vy, e.ax = s.ax, e.ay = s.ay;
+  e.vx = s.vx, e.vy = s.vy, e.ax = s.ax, e.ay = s.vx * s.yaw_rate;
   e.time_us = time_us;
   return e;
 }

@@ -80,6 +80,46 @@ TEST(Drive, AMisbehavingAgentEndsItsRouteWithAReason) {
   EXPECT_NEAR(s.cls, good.cls() / 2, 1e-12);
 }
 
+// Drives a circular arc of curvature `kappa` at the speed it sees, and keeps the status it gets.
+class ArcAgent final : public Agent {
+ public:
+  explicit ArcAgent(double kappa) : kappa_(kappa) {}
+  std::string name() const override { return "arc"; }
+  AgentInputs inputs() const override { return AgentInputs::Privileged; }
+  Plan plan(const AgentFrame& f) override {
+    const auto& e = f.scene->current();
+    seen.push_back(e);
+    Plan p;
+    for (int i = 1; i <= 8; ++i) {
+      const double s = e.vx * 0.5 * i;
+      p.push_back({std::sin(kappa_ * s) / kappa_, (1 - std::cos(kappa_ * s)) / kappa_, kappa_ * s});
+    }
+    return p;
+  }
+  std::vector<scene::EgoState> seen;
+
+ private:
+  double kappa_;
+};
+
+// The status an agent gets in closed loop is the world's: in a bend its lateral acceleration is
+// the centripetal v^2 kappa (what the dataset's scenes carry), not the tracker's bookkeeping 0.
+TEST(Drive, TheStatusInABendCarriesTheCentripetalAcceleration) {
+  const auto cfg = quiet_world();
+  DriveOptions o;
+  o.duration_s = 5;
+  const double kappa = 0.01;  // a 100 m radius: the tracker settles on it within the first plan
+  ArcAgent a(kappa);
+  drive_route(cfg, kToken, a, o);
+  ASSERT_EQ(a.seen.size(), 10u);
+  for (size_t i = 3; i < a.seen.size(); ++i) {
+    const double v = a.seen[i].vx;
+    ASSERT_GT(v, 2.0);
+    EXPECT_NEAR(a.seen[i].ay, v * v * kappa, 0.1 * v * v * kappa) << "replan " << i;
+    EXPECT_EQ(a.seen[i].vy, 0.0);
+  }
+}
+
 TEST(Drive, SameDriveSameBytesAndJsonRoundTrips) {
   const auto cfg = quiet_world();
   DriveOptions o;
