@@ -69,6 +69,140 @@ std::vector<double> parse_status(const std::string& s) {
   return v;
 }
 
+// --images/--status or --data/--scene, never both halves; one --status with --picture.
+void check_inputs(const Opts& o, bool from_scene) {
+  using prix::Error;
+  if (from_scene && (!o.images.empty() || !o.statuses.empty())) throw Error("give either --images and --status, or --data and --scene");
+  if (from_scene && (o.data.empty() || o.scene.empty())) throw Error("--data and --scene go together");
+  if (!from_scene && (o.images.empty() || o.statuses.empty()))
+    throw Error("give --images CAM_L0 CAM_F0 CAM_R0 and --status \"cmd vx vy ax ay\", or --data SPEC and --scene TOKEN");
+  if (o.statuses.size() > 1 && !o.picture.empty()) throw Error("--picture draws one plan: give one --status");
+}
+
+// The scene to plan: the source's (with its cameras and ego states), or the three images alone.
+prix::scene::Scene load_plan_scene(const Opts& o, bool from_scene, std::string* source_name) {
+  using namespace prix;
+  scene::Scene s;
+  if (from_scene) {
+    const auto source = data::open_scene_source(o.data);
+    *source_name = source->name();
+    if (!source->has(o.scene)) throw Error("plan: " + *source_name + " has no scene '" + o.scene + "'");
+    return source->load(o.scene, true);
+  }
+  s.token = "plan";
+  for (int i = 0; i < 3; ++i) s.cameras.push_back(load_view(o.images[i], scene::front_rig::kMounts[i].name));
+  for (int i = 1; i < 3; ++i)
+    if (s.cameras[i].width != s.cameras[0].width || s.cameras[i].height != s.cameras[0].height)
+      throw FileError(o.images[i], "all three views must have the same size");
+  return s;
+}
+
+// The model's inputs, by the same builders as eval and training (SceneDataset): camera
+// crop/stitch/resize and the 8-value status, so a scene planned here gets exactly the input the
+// model was scored on. A scene's status is read back into `sts` ("cmd vx vy ax ay") for the JSON.
+void model_inputs(const prix::scene::Scene& s, const prix::data::FeatureSpec& spec, const prix::model::ModelConfig& cfg,
+                  bool from_scene, std::vector<std::vector<double>>& sts, torch::Tensor& cam, torch::Tensor& status) {
+  using namespace prix;
+  namespace sl = data::status_layout;
+  if (from_scene) {
+    const data::SceneFeatures f = data::build_features(s, spec);
+    cam = f.camera.unsqueeze(0);
+    status = f.status.unsqueeze(0);
+    int cmd = 0;
+    for (int i = 1; i < sl::kCommands; ++i)
+      if (status[0][sl::kCommand + i].item<float>() > status[0][sl::kCommand + cmd].item<float>()) cmd = i;
+    sts = {{double(cmd), status[0][sl::kVx].item<double>(), status[0][sl::kVy].item<double>(), status[0][sl::kAx].item<double>(),
+            status[0][sl::kAy].item<double>()}};
+    return;
+  }
+  // No ego states here: only the camera builder applies.
+  const int64_t B = (int64_t)sts.size();
+  cam = torch::from_blob(data::camera_feature(s, spec).data(), {1, 3, cfg.image_h, cfg.image_w}).clone().expand({B, -1, -1, -1}).contiguous();
+  status = torch::zeros({B, sl::kSize});
+  for (int64_t b = 0; b < B; ++b) {
+    auto f = sl::make((int)sts[b][0], sts[b][1], sts[b][2], sts[b][3], sts[b][4]);
+    status[b] = torch::from_blob(f.data(), {sl::kSize}, torch::kFloat32).clone();
+  }
+}
+
+// Plan b of the batch into `out`: its status and poses (the first plan's poses also into *first).
+void plan_json(const std::vector<double>& st, const torch::Tensor& trajectory, int64_t b, int num_poses,
+               nlohmann::ordered_json& out, std::vector<prix::geom::Pose2>* first) {
+  out["status"] = {{"command", (int)st[0]}, {"vx", st[1]}, {"vy", st[2]}, {"ax", st[3]}, {"ay", st[4]}};
+  for (int i = 0; i < num_poses; ++i) {
+    prix::geom::Pose2 p{trajectory[b][i][0].item<double>(), trajectory[b][i][1].item<double>(), trajectory[b][i][2].item<double>()};
+    if (b == 0) first->push_back(p);
+    out["poses"].push_back({{"t_s", 0.5 * (i + 1)}, {"x", p.x}, {"y", p.y}, {"heading", p.heading}});
+  }
+}
+
+// --picture: the plan on the stitched camera view with a BEV inset of the plan alone.
+void write_plan_picture(const std::string& path, const prix::scene::Scene& s, const std::vector<prix::geom::Pose2>& poses) {
+  using namespace prix;
+  cv::Mat bgr = viz::stitched_bgr(s, 1024, 256);
+  viz::draw_trajectory_on_camera(bgr, s.cameras, poses, cv::Scalar(0, 220, 255), 2);
+  viz::BevStyle style;
+  style.width = 200, style.height = 240, style.px_per_m = 4.0, style.behind_m = 8.0, style.legend = false;
+  scene::Scene bev_scene;
+  scene::EgoState e;
+  bev_scene.ego = {e, e, e, e};
+  bev_scene.current_index = 3;
+  cv::Mat inset = viz::draw_bev(bev_scene, style, {{poses, cv::Scalar(0, 220, 255), "plan", true}});
+  cv::Mat canvas(256, 1024 + 200, CV_8UC3, cv::Scalar(30, 30, 30));
+  bgr.copyTo(canvas(cv::Rect(0, 0, 1024, 256)));
+  inset(cv::Rect(0, 0, 200, 240)).copyTo(canvas(cv::Rect(1024, 8, 200, 240)));
+  viz::write_png(path, canvas);
+}
+
+int run_plan(const Opts& o) {
+  using namespace prix;
+  const bool from_scene = !o.data.empty() || !o.scene.empty();
+  check_inputs(o, from_scene);
+  std::vector<std::vector<double>> sts;  // one "cmd vx vy ax ay" per plan
+  if (!from_scene)
+    for (auto& t : o.statuses) sts.push_back(parse_status(t));
+  std::string source_name;
+  const scene::Scene s = load_plan_scene(o, from_scene, &source_name);
+  infer::PlannerOptions po;
+  po.threads = o.threads;
+  po.noise = o.noise == "gaussian" ? model::NoiseMode::Gaussian : model::NoiseMode::Zero;
+  po.denoising_steps = o.denoising_steps;
+  torch::manual_seed(o.seed);
+  infer::Planner planner(o.checkpoint, o.model.empty() ? "" : app::resolve_model_config(o.model), po);
+  const auto& cfg = planner.config();
+  torch::Tensor cam, status;
+  model_inputs(s, infer::feature_spec_for(cfg), cfg, from_scene, sts, cam, status);
+  for (auto& w : infer::status_warnings(status)) log_warn("plan: " + w);
+  auto r = planner.plan(cam, status);
+  nlohmann::ordered_json j;
+  j["frame"] = "ego rear axle at t = 0: x forward, y left (m), heading counter-clockwise (rad)";
+  j["model"] = cfg.name;
+  j["checkpoint"] = o.checkpoint;
+  if (from_scene) {
+    j["data"] = source_name;
+    j["scene"] = s.token;
+  }
+  j["noise"] = o.noise;
+  j["denoising_steps"] = o.denoising_steps;
+  std::vector<geom::Pose2> poses;  // the first plan's (the picture's)
+  if (sts.size() == 1) {
+    plan_json(sts[0], r.trajectory, 0, cfg.num_poses, j, &poses);
+  } else {
+    for (size_t b = 0; b < sts.size(); ++b) {
+      nlohmann::ordered_json e;
+      plan_json(sts[b], r.trajectory, (int64_t)b, cfg.num_poses, e, &poses);
+      j["plans"].push_back(e);
+    }
+  }
+  write_file_atomic(o.out, j.dump(2) + "\n");
+  std::printf("wrote %s\n", o.out.c_str());
+  if (!o.picture.empty()) {
+    write_plan_picture(o.picture, s, poses);
+    std::printf("wrote %s\n", o.picture.c_str());
+  }
+  return 0;
+}
+
 prix::app::Verb v("plan", prix::app::tensor_verb_help("plan"), [](CLI::App& sub) {
   auto o = std::make_shared<Opts>();
   sub.add_option("--checkpoint", o->checkpoint, "weights or checkpoint .safetensors (with model_config metadata)")->required();
@@ -88,112 +222,6 @@ prix::app::Verb v("plan", prix::app::tensor_verb_help("plan"), [](CLI::App& sub)
   sub.add_option("--denoising-steps", o->denoising_steps,
                  "diffusion head: denoising steps (official 2: timesteps 10, 0; the paper ablates 1 / 2 / 4)")
       ->capture_default_str()->check(CLI::Range(1, 20));
-  return std::function<int()>([o]() -> int {
-    using namespace prix;
-    const bool from_scene = !o->data.empty() || !o->scene.empty();
-    if (from_scene && (!o->images.empty() || !o->statuses.empty()))
-      throw Error("give either --images and --status, or --data and --scene");
-    if (from_scene && (o->data.empty() || o->scene.empty())) throw Error("--data and --scene go together");
-    if (!from_scene && (o->images.empty() || o->statuses.empty()))
-      throw Error("give --images CAM_L0 CAM_F0 CAM_R0 and --status \"cmd vx vy ax ay\", or --data SPEC and --scene TOKEN");
-    if (o->statuses.size() > 1 && !o->picture.empty()) throw Error("--picture draws one plan: give one --status");
-    std::vector<std::vector<double>> sts;  // one "cmd vx vy ax ay" per plan
-    scene::Scene s;
-    std::string source_name;
-    if (from_scene) {
-      const auto source = data::open_scene_source(o->data);
-      source_name = source->name();
-      if (!source->has(o->scene)) throw Error("plan: " + source_name + " has no scene '" + o->scene + "'");
-      s = source->load(o->scene, true);
-    } else {
-      for (auto& t : o->statuses) sts.push_back(parse_status(t));
-      s.token = "plan";
-      for (int i = 0; i < 3; ++i) s.cameras.push_back(load_view(o->images[i], scene::front_rig::kMounts[i].name));
-      for (int i = 1; i < 3; ++i)
-        if (s.cameras[i].width != s.cameras[0].width || s.cameras[i].height != s.cameras[0].height)
-          throw FileError(o->images[i], "all three views must have the same size");
-    }
-    infer::PlannerOptions po;
-    po.threads = o->threads;
-    po.noise = o->noise == "gaussian" ? model::NoiseMode::Gaussian : model::NoiseMode::Zero;
-    po.denoising_steps = o->denoising_steps;
-    torch::manual_seed(o->seed);
-    infer::Planner planner(o->checkpoint, o->model.empty() ? "" : app::resolve_model_config(o->model), po);
-    const auto& cfg = planner.config();
-    // The same builders as eval and training (SceneDataset): camera crop/stitch/resize and the
-    // 8-value status, so a scene planned here gets exactly the input the model was scored on.
-    const data::FeatureSpec spec = infer::feature_spec_for(cfg);
-    torch::Tensor cam, status;
-    if (from_scene) {
-      const data::SceneFeatures f = data::build_features(s, spec);
-      cam = f.camera.unsqueeze(0);
-      status = f.status.unsqueeze(0);
-      namespace sl = data::status_layout;
-      int cmd = 0;
-      for (int i = 1; i < sl::kCommands; ++i)
-        if (status[0][sl::kCommand + i].item<float>() > status[0][sl::kCommand + cmd].item<float>()) cmd = i;
-      sts = {{double(cmd), status[0][sl::kVx].item<double>(), status[0][sl::kVy].item<double>(), status[0][sl::kAx].item<double>(),
-              status[0][sl::kAy].item<double>()}};
-    } else {  // no ego states here: only the camera builder applies
-      const int64_t B = (int64_t)sts.size();
-      cam = torch::from_blob(data::camera_feature(s, spec).data(), {1, 3, cfg.image_h, cfg.image_w}).clone().expand({B, -1, -1, -1}).contiguous();
-      status = torch::zeros({B, data::status_layout::kSize});
-      for (int64_t b = 0; b < B; ++b) {
-        auto f = data::status_layout::make((int)sts[b][0], sts[b][1], sts[b][2], sts[b][3], sts[b][4]);
-        status[b] = torch::from_blob(f.data(), {data::status_layout::kSize}, torch::kFloat32).clone();
-      }
-    }
-    for (auto& w : infer::status_warnings(status)) log_warn("plan: " + w);
-    auto r = planner.plan(cam, status);
-    nlohmann::ordered_json j;
-    j["frame"] = "ego rear axle at t = 0: x forward, y left (m), heading counter-clockwise (rad)";
-    j["model"] = cfg.name;
-    j["checkpoint"] = o->checkpoint;
-    if (from_scene) {
-      j["data"] = source_name;
-      j["scene"] = s.token;
-    }
-    j["noise"] = o->noise;
-    j["denoising_steps"] = o->denoising_steps;
-    std::vector<geom::Pose2> poses;  // the first plan's (the picture's)
-    auto plan_json = [&](size_t b, nlohmann::ordered_json& out) {
-      const auto& st = sts[b];
-      out["status"] = {{"command", (int)st[0]}, {"vx", st[1]}, {"vy", st[2]}, {"ax", st[3]}, {"ay", st[4]}};
-      for (int i = 0; i < cfg.num_poses; ++i) {
-        geom::Pose2 p{r.trajectory[b][i][0].item<double>(), r.trajectory[b][i][1].item<double>(),
-                      r.trajectory[b][i][2].item<double>()};
-        if (b == 0) poses.push_back(p);
-        out["poses"].push_back({{"t_s", 0.5 * (i + 1)}, {"x", p.x}, {"y", p.y}, {"heading", p.heading}});
-      }
-    };
-    if (sts.size() == 1) {
-      plan_json(0, j);
-    } else {
-      for (size_t b = 0; b < sts.size(); ++b) {
-        nlohmann::ordered_json e;
-        plan_json(b, e);
-        j["plans"].push_back(e);
-      }
-    }
-    write_file_atomic(o->out, j.dump(2) + "\n");
-    std::printf("wrote %s\n", o->out.c_str());
-    if (!o->picture.empty()) {
-      cv::Mat bgr = viz::stitched_bgr(s, 1024, 256);
-      viz::draw_trajectory_on_camera(bgr, s.cameras, poses, cv::Scalar(0, 220, 255), 2);
-      viz::BevStyle style;
-      style.width = 200, style.height = 240, style.px_per_m = 4.0, style.behind_m = 8.0, style.legend = false;
-      scene::Scene bev_scene;
-      scene::EgoState e;
-      bev_scene.ego = {e, e, e, e};
-      bev_scene.current_index = 3;
-      cv::Mat inset = viz::draw_bev(bev_scene, style, {{poses, cv::Scalar(0, 220, 255), "plan", true}});
-      cv::Mat canvas(256, 1024 + 200, CV_8UC3, cv::Scalar(30, 30, 30));
-      bgr.copyTo(canvas(cv::Rect(0, 0, 1024, 256)));
-      inset(cv::Rect(0, 0, 200, 240)).copyTo(canvas(cv::Rect(1024, 8, 200, 240)));
-      viz::write_png(o->picture, canvas);
-      std::printf("wrote %s\n", o->picture.c_str());
-    }
-    return 0;
-  });
+  return std::function<int()>([o]() -> int { return run_plan(*o); });
 });
 }  // namespace

@@ -64,6 +64,105 @@ std::string fmt_count(int64_t n) {
   return o;
 }
 
+// weights init: a fresh state dict (ImageNet encoder weights in if asked).
+int weights_init(const Opts& o) {
+  using namespace prix;
+  seed_everything(o.seed);
+  model::ModelConfig cfg;
+  auto m = app::make_model(o.model, "", &cfg);
+  std::map<std::string, std::string> meta{{"seed", std::to_string(o.seed)}};
+  if (!o.encoder.empty()) {
+    std::vector<std::string> dropped;
+    auto r = with_listing([&] { return model::init_encoder(*m, o.encoder, &dropped); });
+    std::printf("encoder from %s: %zu tensors filled, %zu kept (%s), dropped %s\n", o.encoder.c_str(), r.filled.size(), r.kept.size(),
+                r.kept.empty() ? "-" : "num_batches_tracked", dropped.empty() ? "nothing" : join(dropped, ", ").c_str());
+    meta["encoder_weights"] = o.encoder;
+    meta["encoder_sha256"] = io::read_checkpoint(o.encoder, false).sha256;
+  }
+  model::save_weights(o.out, *m, cfg, meta);
+  std::printf("wrote %s: %s parameters (%s trainable), seed %llu\n", o.out.c_str(), fmt_count(model::count_parameters(*m)).c_str(),
+              fmt_count(model::count_parameters(*m, true)).c_str(), (unsigned long long)o.seed);
+  return 0;
+}
+
+// weights import: an official PyTorch checkpoint, key for key, into prix weights.
+int weights_import(const Opts& o) {
+  using namespace prix;
+  io::Checkpoint ck = io::read_checkpoint(o.file);
+  model::ModelConfig cfg;
+  auto m = app::make_model(o.model, "", &cfg);
+  std::printf("%s: %s, %zu tensors, sha256 %s\n", o.file.c_str(), ck.format.c_str(), ck.tensors.size(), ck.sha256.c_str());
+  for (auto& [dt, n] : ck.converted) std::printf("converted %d %s tensors to F32\n", n, dt.c_str());
+  if (!ck.dropped.empty()) std::printf("dropped: %s\n", join(ck.dropped, "; ").c_str());
+  auto r = with_listing([&] { return model::import_checkpoint(*m, ck); });
+  std::string conv;
+  for (auto& [dt, n] : ck.converted) conv += (conv.empty() ? "" : ", ") + dt + ": " + std::to_string(n);
+  model::save_weights(o.out, *m, cfg,
+                      {{"source_file", o.file}, {"source_sha256", ck.sha256}, {"source_format", ck.format},
+                       {"dropped", join(ck.dropped, "\n")}, {"converted_to_f32", conv}});
+  std::printf("all %zu keys match %s: 0 missing, 0 unexpected, 0 mis-shaped\nwrote %s\n", r.filled.size(), cfg.name.c_str(),
+              o.out.c_str());
+  return 0;
+}
+
+// weights export: prix weights as a PyTorch file.
+int weights_export(const Opts& o) {
+  using namespace prix;
+  auto st = read_safetensors(o.file);
+  auto it = st.metadata.find("model_config");
+  if (it == st.metadata.end()) throw FileError(o.file, "no model_config in the metadata (not prix weights)");
+  auto cfg = model::model_config_from_yaml(it->second, o.file + ":__metadata__.model_config");
+  auto m = model::create_model(cfg);
+  model::load_weights(o.file, *m);
+  // The official model has no status scaling: fold it into the first layer so the exported
+  // weights give the same outputs there.
+  const bool folded = !cfg.status_scale.empty();
+  m->fold_status_scale();
+  const auto form = o.format == "lightning" ? model::ExportForm::Lightning : model::ExportForm::StateDict;
+  model::export_torch(*m, form, o.out);
+  std::printf("wrote %s: %zu tensors, %s form%s\n", o.out.c_str(), model::state_dict(*m).size(), o.format.c_str(),
+              folded ? ", status_scale folded into _status_encoding.weight" : "");
+  return 0;
+}
+
+// weights info: a PyTorch file's tensors, or a safetensors file's tensors, counts and metadata.
+int weights_info(const Opts& o) {
+  using namespace prix;
+  if (!is_safetensors_bytes(o.file)) {
+    io::Checkpoint ck = io::read_checkpoint(o.file, false);
+    std::printf("%s: %s, sha256 %s\n", o.file.c_str(), ck.format.c_str(), ck.sha256.c_str());
+    print_tensors(ck.tensors, o.list);
+    int64_t n = 0;
+    for (auto& [k, t] : ck.tensors) n += t.numel();
+    std::printf("tensors: %zu (official names)\nelements: %s\n", ck.tensors.size(), fmt_count(n).c_str());
+    for (auto& d : ck.dropped) std::printf("not weights: %s\n", d.c_str());
+    return 0;
+  }
+  auto st = read_safetensors(o.file);
+  int64_t params = 0, buffers = 0;
+  for (auto& [n, t] : st.tensors) {
+    bool is_buffer = n.find("running_mean") != std::string::npos || n.find("running_var") != std::string::npos ||
+                     n.find("num_batches_tracked") != std::string::npos;
+    (is_buffer ? buffers : params) += t.numel();
+  }
+  print_tensors(st.tensors, o.list);
+  std::printf("tensors: %zu\nparameters: %s\nbuffer elements: %s\n", st.tensors.size(), fmt_count(params).c_str(), fmt_count(buffers).c_str());
+  for (auto& [k, val] : st.metadata) {
+    if (val.find('\n') == std::string::npos) {
+      std::printf("metadata %s: %s\n", k.c_str(), val.c_str());
+      continue;
+    }
+    std::printf("metadata %s:\n", k.c_str());
+    for (size_t p = 0; p < val.size();) {
+      size_t e = val.find('\n', p);
+      std::printf("    %s\n", val.substr(p, e - p).c_str());
+      if (e == std::string::npos) break;
+      p = e + 1;
+    }
+  }
+  return 0;
+}
+
 prix::app::Verb v("weights", prix::app::tensor_verb_help("weights"), [](CLI::App& sub) {
   auto o = std::make_shared<Opts>();
   sub.require_subcommand(1);
@@ -86,98 +185,11 @@ prix::app::Verb v("weights", prix::app::tensor_verb_help("weights"), [](CLI::App
       ->check(CLI::IsMember({"lightning", "state-dict"}))
       ->capture_default_str();
   exp->add_option("--out", o->out, "output .ckpt / .pth")->required();
-  return std::function<int()>([o, init, info, imp, exp]() -> int {
-    using namespace prix;
-    if (init->parsed()) {
-      seed_everything(o->seed);
-      model::ModelConfig cfg;
-      auto m = app::make_model(o->model, "", &cfg);
-      std::map<std::string, std::string> meta{{"seed", std::to_string(o->seed)}};
-      if (!o->encoder.empty()) {
-        std::vector<std::string> dropped;
-        auto r = with_listing([&] { return model::init_encoder(*m, o->encoder, &dropped); });
-        std::printf("encoder from %s: %zu tensors filled, %zu kept (%s), dropped %s\n", o->encoder.c_str(), r.filled.size(),
-                    r.kept.size(), r.kept.empty() ? "-" : "num_batches_tracked", dropped.empty() ? "nothing" : join(dropped, ", ").c_str());
-        meta["encoder_weights"] = o->encoder;
-        meta["encoder_sha256"] = io::read_checkpoint(o->encoder, false).sha256;
-      }
-      model::save_weights(o->out, *m, cfg, meta);
-      std::printf("wrote %s: %s parameters (%s trainable), seed %llu\n", o->out.c_str(),
-                  fmt_count(model::count_parameters(*m)).c_str(), fmt_count(model::count_parameters(*m, true)).c_str(),
-                  (unsigned long long)o->seed);
-      return 0;
-    }
-    if (imp->parsed()) {
-      io::Checkpoint ck = io::read_checkpoint(o->file);
-      model::ModelConfig cfg;
-      auto m = app::make_model(o->model, "", &cfg);
-      std::printf("%s: %s, %zu tensors, sha256 %s\n", o->file.c_str(), ck.format.c_str(), ck.tensors.size(), ck.sha256.c_str());
-      for (auto& [dt, n] : ck.converted) std::printf("converted %d %s tensors to F32\n", n, dt.c_str());
-      if (!ck.dropped.empty()) std::printf("dropped: %s\n", join(ck.dropped, "; ").c_str());
-      auto r = with_listing([&] { return model::import_checkpoint(*m, ck); });
-      std::string conv;
-      for (auto& [dt, n] : ck.converted) conv += (conv.empty() ? "" : ", ") + dt + ": " + std::to_string(n);
-      model::save_weights(o->out, *m, cfg,
-                          {{"source_file", o->file}, {"source_sha256", ck.sha256}, {"source_format", ck.format},
-                           {"dropped", join(ck.dropped, "\n")}, {"converted_to_f32", conv}});
-      std::printf("all %zu keys match %s: 0 missing, 0 unexpected, 0 mis-shaped\nwrote %s\n", r.filled.size(),
-                  cfg.name.c_str(), o->out.c_str());
-      return 0;
-    }
-    if (exp->parsed()) {
-      auto st = read_safetensors(o->file);
-      auto it = st.metadata.find("model_config");
-      if (it == st.metadata.end()) throw FileError(o->file, "no model_config in the metadata (not prix weights)");
-      auto cfg = model::model_config_from_yaml(it->second, o->file + ":__metadata__.model_config");
-      auto m = model::create_model(cfg);
-      model::load_weights(o->file, *m);
-      // The official model has no status scaling: fold it into the first layer so the exported
-      // weights give the same outputs there.
-      const bool folded = !cfg.status_scale.empty();
-      m->fold_status_scale();
-      const auto form = o->format == "lightning" ? model::ExportForm::Lightning : model::ExportForm::StateDict;
-      model::export_torch(*m, form, o->out);
-      std::printf("wrote %s: %zu tensors, %s form%s\n", o->out.c_str(), model::state_dict(*m).size(), o->format.c_str(),
-                  folded ? ", status_scale folded into _status_encoding.weight" : "");
-      return 0;
-    }
-    if (!is_safetensors_bytes(o->file)) {
-      io::Checkpoint ck = io::read_checkpoint(o->file, false);
-      std::printf("%s: %s, sha256 %s\n", o->file.c_str(), ck.format.c_str(), ck.sha256.c_str());
-      print_tensors(ck.tensors, o->list);
-      int64_t n = 0;
-      for (auto& [k, t] : ck.tensors) n += t.numel();
-      std::printf("tensors: %zu (official names)\nelements: %s\n", ck.tensors.size(), fmt_count(n).c_str());
-      for (auto& d : ck.dropped) std::printf("not weights: %s\n", d.c_str());
-      return 0;
-    }
-    auto st = read_safetensors(o->file);
-    int64_t params = 0, buffers = 0;
-    for (auto& [n, t] : st.tensors) {
-      bool is_buffer = n.find("running_mean") != std::string::npos || n.find("running_var") != std::string::npos ||
-                       n.find("num_batches_tracked") != std::string::npos;
-      (is_buffer ? buffers : params) += t.numel();
-    }
-    const size_t N = st.tensors.size();
-    print_tensors(st.tensors, o->list);
-    std::printf("tensors: %zu\nparameters: %s\nbuffer elements: %s\n", N, fmt_count(params).c_str(),
-                fmt_count(buffers).c_str());
-    for (auto& [k, val] : st.metadata) {
-      std::string s = val;
-      if (s.find('\n') != std::string::npos) {
-        std::printf("metadata %s:\n", k.c_str());
-        size_t p = 0;
-        while (p < s.size()) {
-          size_t e = s.find('\n', p);
-          std::printf("    %s\n", s.substr(p, e - p).c_str());
-          if (e == std::string::npos) break;
-          p = e + 1;
-        }
-      } else {
-        std::printf("metadata %s: %s\n", k.c_str(), s.c_str());
-      }
-    }
-    return 0;
+  return std::function<int()>([o, init, imp, exp]() -> int {
+    if (init->parsed()) return weights_init(*o);
+    if (imp->parsed()) return weights_import(*o);
+    if (exp->parsed()) return weights_export(*o);
+    return weights_info(*o);
   });
 });
 }  // namespace
