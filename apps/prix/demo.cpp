@@ -54,6 +54,13 @@ constexpr double kDemoValFraction = 0.055, kDemoTestFraction = 0.50;
 // The closed-loop table: the first test scenes, each driven 15 s (docs/closed-loop.md, "The
 // demo's table" gives the cost per agent).
 constexpr int kDemoDriveScenes = 120, kQuickDriveScenes = 6;
+// Training for the closed loop (docs/closed-loop.md, "Training for the closed loop"): each
+// training scene also gets, with probability 0.3, the same episode's frame 4 s later (slower,
+// closer to the hazard, stopped behind it or waiting at the light: states the closed loop reaches
+// and t = 0 scenes never show), and prix-tiny trains 15 epochs instead of its recipe's 18, so
+// that its training costs about what it did (~1070 scenes x 15 epochs = 822 x 18 + 8%).
+constexpr double kDemoLaterFrameS = 4.0, kDemoLaterFrameProbability = 0.3;
+constexpr int kDemoTinyEpochs = 15;
 
 struct Opts {
   std::string out;
@@ -155,7 +162,7 @@ class DemoRun {
     // How each model trains: prix-tiny on `procs` processes sharing the threads; the blind MLP on
     // one process and one thread (its matrices are too small to share: with two intra-op threads
     // its 40 epochs took 56 s, the pool's workers spin-waiting between ops, with one 10 s).
-    trainings_ = {{"prix-tiny", recipe("configs/train/tiny.yaml", "prix-tiny", o_.quick ? 1 : o_.epochs, procs_), procs_,
+    trainings_ = {{"prix-tiny", recipe("configs/train/tiny.yaml", "prix-tiny", o_.quick ? 1 : o_.epochs > 0 ? o_.epochs : kDemoTinyEpochs, procs_), procs_,
                    std::max(1, threads_ / procs_)},
                   {"ego-status-mlp", recipe("configs/train/ego-mlp.yaml", "ego-status-mlp", o_.quick ? 2 : 0, 1), 1, 1}};
   }
@@ -165,6 +172,9 @@ class DemoRun {
     auto wc = world::load_world_config(app::resolve_config("configs/world/default.yaml"));
     wc.curation.enabled = curated_;
     wc.val_fraction = kDemoValFraction, wc.test_fraction = kDemoTestFraction;
+    wc.later_frames.enabled = true;
+    wc.later_frames.offsets_s = {kDemoLaterFrameS};
+    wc.later_frames.probability = kDemoLaterFrameProbability;
     world::DatasetOptions d;
     d.out = world_, d.scenes = scenes_, d.seed = o_.seed, d.threads = threads_;
     if (wc.curation.enabled) d.filter = eval::curation_filter(wc.curation);
@@ -361,7 +371,7 @@ prix::app::Verb v("demo", prix::app::tensor_verb_help("demo"), [](CLI::App& sub)
   sub.add_option("--seed", o->seed, "seed of the world and of training")->capture_default_str();
   prix::app::add_threads_option(sub, o->threads, "threads (default: all cores)");
   sub.add_option("--scenes", o->scenes, "world size (default 1800: ~800 training, ~100 validation, ~900 test scenes; --quick 120)");
-  sub.add_option("--epochs", o->epochs, "prix-tiny epochs (default from configs/train/tiny.yaml; --quick 1)");
+  sub.add_option("--epochs", o->epochs, "prix-tiny epochs (default 15: configs/train/tiny.yaml's recipe, whose 18 the demo lowers for its closed-loop training frames; --quick 1)");
   sub.add_option("--procs", o->procs,
                  "prix-tiny trains on this many data-parallel processes, the threads shared out and the recipe's batch "
                  "split over them (default: 2 when there are 2 threads or more, else 1)");
