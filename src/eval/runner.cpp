@@ -451,47 +451,48 @@ double ScoreSummary::metric(const std::string& name) const {
   return std::nan("");
 }
 
-void write_navsim_report(const std::string& dir, const std::vector<SceneResult>& results, const RunOptions& opt,
+namespace {
+// summary.json of a NAVSIM run: the score, its metrics, the scene counts and the timing.
+json navsim_summary_json(const std::vector<SceneResult>& results, const RunOptions& opt, const ScoreSummary& sum,
                          const std::map<std::string, std::string>& extra, double wall_s) {
-  make_dirs(dir);
   const bool v2 = opt.version == ScorerVersion::V2_2;
-  const auto& cols = metric_names(opt.version);
-  const ScoreSummary sum = summarize(results, opt.version);
-  const int valid = sum.valid;
-  const double secs = sum.scene_cpu_s;
   const std::string score_name = v2 ? "EPDMS" : "PDMS";
   json s;
   s["scorer_version"] = v2 ? "navsim-v2.2" : "navsim-v1.1";
   s["metric"] = v2 ? "epdms" : "pdms";
   if (v2) s["traffic"] = opt.traffic == Traffic::Reactive ? "reactive (NAVSIM v2.2 IDM agents)" : "non-reactive (log replay)";
   s["scenes"] = results.size();
-  s["valid_scenes"] = valid;
-  s["invalid_scenes"] = static_cast<int>(results.size()) - valid;
+  s["valid_scenes"] = sum.valid;
+  s["invalid_scenes"] = static_cast<int>(results.size()) - sum.valid;
   s["score"] = sum.score;
   s[score_name] = s["score"];
   s[score_name + "_100"] = 100.0 * sum.score;
   for (auto& [c, v] : sum.metrics) s["metrics"][c] = v;
   s["aggregation"] = "mean of per-scene scores over valid scenes; sub-metrics are means of per-scene values";
   s["timing"]["wall_s"] = wall_s;
-  s["timing"]["scene_cpu_s"] = secs;
+  s["timing"]["scene_cpu_s"] = sum.scene_cpu_s;
   s["timing"]["threads"] = opt.threads;
   s["timing"]["scenes_per_s"] = wall_s > 0 ? results.size() / wall_s : 0.0;
-  {
-    double build = 0, score = 0, bench = 0;
-    int nb = 0;
-    for (auto& r : results) build += r.build_seconds, score += r.score_seconds, bench += r.bench_seconds, nb += r.bench_count;
-    s["timing"]["scene_setup_cpu_s"] = build;  // metric cache + PDM-Closed per scene
-    s["timing"]["trajectory_scoring_cpu_s"] = score;
-    if (valid > 0 && score > 0) s["timing"]["trajectories_per_s_per_core"] = valid / score;
-    if (nb > 0) {
-      s["timing"]["bench_trajectories"] = nb;
-      s["timing"]["bench_cpu_s"] = bench;
-      s["timing"]["bench_trajectories_per_s_per_core"] = nb / bench;
-    }
+  double build = 0, score = 0, bench = 0;
+  int nb = 0;
+  for (auto& r : results) build += r.build_seconds, score += r.score_seconds, bench += r.bench_seconds, nb += r.bench_count;
+  s["timing"]["scene_setup_cpu_s"] = build;  // metric cache + PDM-Closed per scene
+  s["timing"]["trajectory_scoring_cpu_s"] = score;
+  if (sum.valid > 0 && score > 0) s["timing"]["trajectories_per_s_per_core"] = sum.valid / score;
+  if (nb > 0) {
+    s["timing"]["bench_trajectories"] = nb;
+    s["timing"]["bench_cpu_s"] = bench;
+    s["timing"]["bench_trajectories_per_s_per_core"] = nb / bench;
   }
   for (auto& [k, v] : extra) s[k] = v;
-  write_file_atomic(dir + "/summary.json", s.dump(1) + "\n");
+  return s;
+}
 
+// scenes.csv: a row per scene, its metrics, score, PDM-Closed's score, raw progress and reasons.
+std::string navsim_scenes_csv(const std::vector<SceneResult>& results, ScorerVersion version) {
+  const bool v2 = version == ScorerVersion::V2_2;
+  const auto& cols = metric_names(version);
+  const std::string score_name = v2 ? "EPDMS" : "PDMS";
   std::ostringstream csv;
   csv << "token,name,valid";
   for (auto& c : cols) csv << "," << c;
@@ -503,98 +504,122 @@ void write_navsim_report(const std::string& dir, const std::vector<SceneResult>&
         << (r.valid ? num(r.row.progress_raw) : "") << "," << csv_escape(r.valid ? reasons(r.row, v2) : "invalid: " + r.error)
         << "\n";
   }
-  write_file_atomic(dir + "/scenes.csv", csv.str());
+  return csv.str();
+}
 
-  std::ostringstream md;
-  md << "# " << score_name << " (" << s["scorer_version"].get<std::string>() << ")\n\n";
-  for (auto& [k, v] : extra) md << "- " << k << ": " << v << "\n";
-  md << "- scenes: " << results.size() << " (" << valid << " valid)\n\n";
-  md << "| " << score_name;
-  for (auto& c : cols) md << " | " << c;
-  md << " |\n|---";
-  for (size_t i = 0; i < cols.size(); ++i) md << "|---";
-  md << "|\n| " << (valid ? num(100.0 * sum.score) : "n/a");
-  for (auto& [c, v] : sum.metrics) md << " | " << (std::isnan(v) ? "n/a" : num(100.0 * v));
-  md << " |\n\nValues on the 0-100 scale (mean of per-scene values).\n";
-  // Worst scenes with pictures.
+// summary.md's worst scenes, each with its picture (drawn into dir) or the reason it has none.
+std::string worst_scenes_markdown(const std::string& dir, const std::vector<SceneResult>& results, const RunOptions& opt) {
+  const bool v2 = opt.version == ScorerVersion::V2_2;
   std::vector<const SceneResult*> order;
   for (auto& r : results)
     if (r.valid) order.push_back(&r);
   std::stable_sort(order.begin(), order.end(), [](auto* a, auto* b) { return a->row.score < b->row.score; });
-  if (!order.empty() && opt.worst_pngs > 0) {
-    md << "\n## Worst scenes\n\n";
-    for (int i = 0; i < opt.worst_pngs && i < static_cast<int>(order.size()); ++i) {
-      const SceneResult& r = *order[i];
-      std::string file = "worst_" + std::to_string(i + 1) + ".png";
-      // A picture that could not be drawn or written is said, here and in summary.md, never
-      // linked as if it were there.
-      std::string no_picture = r.scorer ? "" : "the scene's scorer was not kept";
-      if (r.scorer) {
-        try {
-          draw_scene_png(dir + "/" + file, *r.scorer, r);
-        } catch (const std::exception& e) {
-          no_picture = e.what();
-          std::fprintf(stderr, "prix eval: %s/%s not written: %s\n", dir.c_str(), file.c_str(), e.what());
-        }
+  if (order.empty() || opt.worst_pngs <= 0) return "";
+  std::ostringstream md;
+  md << "\n## Worst scenes\n\n";
+  for (int i = 0; i < opt.worst_pngs && i < static_cast<int>(order.size()); ++i) {
+    const SceneResult& r = *order[i];
+    std::string file = "worst_" + std::to_string(i + 1) + ".png";
+    // A picture that could not be drawn or written is said, here and in summary.md, never
+    // linked as if it were there.
+    std::string no_picture = r.scorer ? "" : "the scene's scorer was not kept";
+    if (r.scorer) {
+      try {
+        draw_scene_png(dir + "/" + file, *r.scorer, r);
+      } catch (const std::exception& e) {
+        no_picture = e.what();
+        std::fprintf(stderr, "prix eval: %s/%s not written: %s\n", dir.c_str(), file.c_str(), e.what());
       }
-      md << i + 1 << ". `" << r.name << "` score " << num(r.row.score) << " — " << reasons(r.row, v2);
-      if (no_picture.empty()) md << " ![](" << file << ")\n";
-      else md << " (no picture: " << no_picture << ")\n";
     }
+    md << i + 1 << ". `" << r.name << "` score " << num(r.row.score) << " — " << reasons(r.row, v2);
+    if (no_picture.empty()) md << " ![](" << file << ")\n";
+    else md << " (no picture: " << no_picture << ")\n";
   }
+  return md.str();
+}
+}  // namespace
+
+void write_navsim_report(const std::string& dir, const std::vector<SceneResult>& results, const RunOptions& opt,
+                         const std::map<std::string, std::string>& extra, double wall_s) {
+  make_dirs(dir);
+  const bool v2 = opt.version == ScorerVersion::V2_2;
+  const auto& cols = metric_names(opt.version);
+  const ScoreSummary sum = summarize(results, opt.version);
+  const std::string score_name = v2 ? "EPDMS" : "PDMS";
+  const json s = navsim_summary_json(results, opt, sum, extra, wall_s);
+  write_file_atomic(dir + "/summary.json", s.dump(1) + "\n");
+  write_file_atomic(dir + "/scenes.csv", navsim_scenes_csv(results, opt.version));
+  std::ostringstream md;
+  md << "# " << score_name << " (" << s["scorer_version"].get<std::string>() << ")\n\n";
+  for (auto& [k, v] : extra) md << "- " << k << ": " << v << "\n";
+  md << "- scenes: " << results.size() << " (" << sum.valid << " valid)\n\n";
+  md << "| " << score_name;
+  for (auto& c : cols) md << " | " << c;
+  md << " |\n|---";
+  for (size_t i = 0; i < cols.size(); ++i) md << "|---";
+  md << "|\n| " << (sum.valid ? num(100.0 * sum.score) : "n/a");
+  for (auto& [c, v] : sum.metrics) md << " | " << (std::isnan(v) ? "n/a" : num(100.0 * v));
+  md << " |\n\nValues on the 0-100 scale (mean of per-scene values).\n";
+  md << worst_scenes_markdown(dir, results, opt);
   write_file_atomic(dir + "/summary.md", md.str());
 }
+
+namespace {
+// One nuScenes summary (SparseDrive convention) as JSON: per horizon, per step, cumulative.
+json nusc_summary_json(const NuscSummary& s) {
+  json j;
+  j["evaluated_samples"] = s.evaluated_samples;
+  auto put = [&](const char* key, double a, double b, double c, double d, const std::array<double, 6>& ps,
+                 const std::array<double, 6>& cu) {
+    if (s.evaluated_samples == 0) {
+      j[key] = {{"1s", nullptr}, {"2s", nullptr}, {"3s", nullptr}, {"avg", nullptr}};
+      return;
+    }
+    j[key] = {{"1s", a}, {"2s", b}, {"3s", c}, {"avg", d}, {"per_step", ps}, {"cumulative", cu}};
+  };
+  put("L2_m", s.l2_1s, s.l2_2s, s.l2_3s, s.l2_avg, s.l2_per_step, s.l2_cumulative);
+  put("col_pct", s.col_1s, s.col_2s, s.col_3s, s.col_avg, s.col_per_step, s.col_cumulative);
+  put("gt_col_pct", s.gt_col_1s, s.gt_col_2s, s.gt_col_3s, s.gt_col_avg, s.gt_col_per_step, s.gt_col_cumulative);
+  if (s.evaluated_samples > 0) {
+    // "at time t" (UniAD style) values, labelled separately.
+    j["at_time"] = {{"L2_m", {{"1s", s.l2_per_step[1]}, {"2s", s.l2_per_step[3]}, {"3s", s.l2_per_step[5]}}},
+                    {"col_pct", {{"1s", s.col_per_step[1]}, {"2s", s.col_per_step[3]}, {"3s", s.col_per_step[5]}}}};
+  }
+  return j;
+}
+
+// One occupancy-grid convention (VAD, ST-P3) summary as JSON.
+json nusc_grid_json(const NuscGridSummary& g) {
+  json j;
+  j["evaluated_samples"] = g.evaluated_samples;
+  if (!g.evaluated_samples) {
+    for (const char* k : {"L2_m", "col_pct", "center_col_pct"})
+      j[k] = {{"1s", nullptr}, {"2s", nullptr}, {"3s", nullptr}, {"avg", nullptr}};
+    return j;
+  }
+  j["L2_m"] = {{"1s", g.l2_1s}, {"2s", g.l2_2s}, {"3s", g.l2_3s}, {"avg", g.l2_avg}};
+  j["col_pct"] = {{"1s", g.col_1s}, {"2s", g.col_2s}, {"3s", g.col_3s}, {"avg", g.col_avg}};
+  j["center_col_pct"] = {{"1s", g.center_col_1s}, {"2s", g.center_col_2s}, {"3s", g.center_col_3s}, {"avg", g.center_col_avg}};
+  return j;
+}
+}  // namespace
 
 void write_nuscenes_report(const std::string& dir, const std::vector<NuscCase>& cases) {
   make_dirs(dir);
   std::vector<NuscSample> samples;
   json per;
-  auto sum_json = [](const NuscSummary& s) {
-    json j;
-    j["evaluated_samples"] = s.evaluated_samples;
-    auto put = [&](const char* key, double a, double b, double c, double d, const std::array<double, 6>& ps,
-                   const std::array<double, 6>& cu) {
-      if (s.evaluated_samples == 0) {
-        j[key] = {{"1s", nullptr}, {"2s", nullptr}, {"3s", nullptr}, {"avg", nullptr}};
-        return;
-      }
-      j[key] = {{"1s", a}, {"2s", b}, {"3s", c}, {"avg", d}, {"per_step", ps}, {"cumulative", cu}};
-    };
-    put("L2_m", s.l2_1s, s.l2_2s, s.l2_3s, s.l2_avg, s.l2_per_step, s.l2_cumulative);
-    put("col_pct", s.col_1s, s.col_2s, s.col_3s, s.col_avg, s.col_per_step, s.col_cumulative);
-    put("gt_col_pct", s.gt_col_1s, s.gt_col_2s, s.gt_col_3s, s.gt_col_avg, s.gt_col_per_step, s.gt_col_cumulative);
-    if (s.evaluated_samples > 0) {
-      // "at time t" (UniAD style) values, labelled separately.
-      j["at_time"] = {{"L2_m", {{"1s", s.l2_per_step[1]}, {"2s", s.l2_per_step[3]}, {"3s", s.l2_per_step[5]}}},
-                      {"col_pct", {{"1s", s.col_per_step[1]}, {"2s", s.col_per_step[3]}, {"3s", s.col_per_step[5]}}}};
-    }
-    return j;
-  };
   for (auto& c : cases) {
     NuscSample s = sparsedrive_sample(c);
     samples.push_back(s);
-    per[c.name]["sparsedrive"] = sum_json(summarize({s}));
+    per[c.name]["sparsedrive"] = nusc_summary_json(summarize({s}));
   }
-  auto grid_json = [](const NuscGridSummary& g) {
-    json j;
-    j["evaluated_samples"] = g.evaluated_samples;
-    if (!g.evaluated_samples) {
-      for (const char* k : {"L2_m", "col_pct", "center_col_pct"})
-        j[k] = {{"1s", nullptr}, {"2s", nullptr}, {"3s", nullptr}, {"avg", nullptr}};
-      return j;
-    }
-    j["L2_m"] = {{"1s", g.l2_1s}, {"2s", g.l2_2s}, {"3s", g.l2_3s}, {"avg", g.l2_avg}};
-    j["col_pct"] = {{"1s", g.col_1s}, {"2s", g.col_2s}, {"3s", g.col_3s}, {"avg", g.col_avg}};
-    j["center_col_pct"] = {{"1s", g.center_col_1s}, {"2s", g.center_col_2s}, {"3s", g.center_col_3s}, {"avg", g.center_col_avg}};
-    return j;
-  };
   std::vector<NuscGridSample> vads, stps;
   for (auto& c : cases) {
     vads.push_back(vad_sample(c));
     stps.push_back(stp3_sample(c));
-    per[c.name]["vad"] = grid_json(summarize_grid({vads.back()}));
+    per[c.name]["vad"] = nusc_grid_json(summarize_grid({vads.back()}));
     per[c.name]["vad"]["agents_after_filters"] = vads.back().agents;
-    per[c.name]["stp3"] = grid_json(summarize_grid({stps.back()}));
+    per[c.name]["stp3"] = nusc_grid_json(summarize_grid({stps.back()}));
   }
   NuscGridSummary vagg = summarize_grid(vads), sagg = summarize_grid(stps);
   NuscSummary agg = summarize(samples);
@@ -603,14 +628,14 @@ void write_nuscenes_report(const std::string& dir, const std::vector<NuscCase>& 
   out["conventions"]["sparsedrive"]["label"] =
       "SparseDrive released planning_eval.py: rotated ego box vs every annotated box with lidar points, averaged up to t";
   out["cases"] = per;
-  out["aggregate"]["sparsedrive"] = sum_json(agg);
-  out["nuscenes"]["sparsedrive"] = sum_json(agg);
+  out["aggregate"]["sparsedrive"] = nusc_summary_json(agg);
+  out["nuscenes"]["sparsedrive"] = nusc_summary_json(agg);
   out["conventions"]["vad"]["label"] = "VAD metric_stp3.py: 0.5 m occupancy grid of current-frame agents moved along their GT futures, axis-aligned ego";
   out["conventions"]["stp3"]["label"] = "ST-P3 stp3/metrics.py: 0.5 m occupancy grid of vehicle/human instances seen in the past frames";
-  out["aggregate"]["vad"] = grid_json(vagg);
-  out["aggregate"]["stp3"] = grid_json(sagg);
-  out["nuscenes"]["vad"] = grid_json(vagg);
-  out["nuscenes"]["stp3"] = grid_json(sagg);
+  out["aggregate"]["vad"] = nusc_grid_json(vagg);
+  out["aggregate"]["stp3"] = nusc_grid_json(sagg);
+  out["nuscenes"]["vad"] = nusc_grid_json(vagg);
+  out["nuscenes"]["stp3"] = nusc_grid_json(sagg);
   write_file_atomic(dir + "/summary.json", out.dump(1) + "\n");
   std::ostringstream csv;
   csv << "case,evaluated,L2_1s,L2_2s,L2_3s,L2_avg,col_1s,col_2s,col_3s,col_avg\n";
