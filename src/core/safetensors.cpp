@@ -57,15 +57,58 @@ void SafeTensors::add(const std::string& name, StTensor t) {
   tensors.emplace_back(name, std::move(t));
 }
 
-SafeTensors parse_safetensors(const std::string& bytes, const std::string& source) {
+namespace {
+// One header entry, checked: its dtype, shape and byte range inside the data section.
+struct Entry {
+  std::string name;
+  uint64_t begin, end;
+  StTensor t;
+};
+
+Entry header_entry(const std::string& name, const nlohmann::json& v, uint64_t data_size, const std::string& source) {
+  auto bad = [&](const std::string& why) { return FileError(source, "tensor '" + name + "': " + why); };
+  if (!v.is_object() || !v.contains("dtype") || !v.contains("shape") || !v.contains("data_offsets"))
+    throw bad("entry needs dtype, shape and data_offsets");
+  if (!v["dtype"].is_string()) throw bad("dtype is not a string");
+  Entry e;
+  e.name = name;
+  try {
+    e.t.dtype = dtype_from_name(v["dtype"].get<std::string>());
+  } catch (const Error& err) {
+    throw bad(err.what());
+  }
+  if (!v["shape"].is_array()) throw bad("shape is not an array");
+  uint64_t numel = 1;
+  for (auto& d : v["shape"]) {
+    if (!d.is_number_unsigned()) throw bad("shape entries must be non-negative integers");
+    uint64_t s = d.get<uint64_t>();
+    if (s != 0 && numel > std::numeric_limits<uint64_t>::max() / s / 8) throw bad("shape overflows");
+    numel *= s;
+    e.t.shape.push_back((int64_t)s);
+  }
+  const auto& off = v["data_offsets"];
+  if (!off.is_array() || off.size() != 2 || !off[0].is_number_unsigned() || !off[1].is_number_unsigned())
+    throw bad("data_offsets must be [begin, end]");
+  e.begin = off[0].get<uint64_t>();
+  e.end = off[1].get<uint64_t>();
+  if (e.begin > e.end) throw bad("data_offsets begin > end");
+  if (e.end > data_size)
+    throw bad("data ends at byte " + std::to_string(e.end) + " but the data section has " + std::to_string(data_size) +
+              " bytes (truncated file?)");
+  if (e.end - e.begin != numel * dtype_size(e.t.dtype))
+    throw bad("byte range " + std::to_string(e.end - e.begin) + " does not match shape x dtype (" +
+              std::to_string(numel * dtype_size(e.t.dtype)) + ")");
+  return e;
+}
+
+// The header JSON (8-byte little-endian length, then the object), checked for length and form.
+nlohmann::json parse_header(const std::string& bytes, const std::string& source, uint64_t* header_bytes) {
   if (bytes.size() < 8) throw FileError(source, "not a safetensors file: shorter than 8 bytes");
   uint64_t n = 0;
   for (int i = 7; i >= 0; --i) n = (n << 8) | (uint8_t)bytes[i];
-  if (n == 0 || n > kMaxHeaderBytes)
-    throw FileError(source, "not a safetensors file: header length " + std::to_string(n) + " is implausible");
+  if (n == 0 || n > kMaxHeaderBytes) throw FileError(source, "not a safetensors file: header length " + std::to_string(n) + " is implausible");
   if (n > bytes.size() - 8)
-    throw FileError(source, "truncated: header says " + std::to_string(n) + " bytes, file has " +
-                                std::to_string(bytes.size() - 8));
+    throw FileError(source, "truncated: header says " + std::to_string(n) + " bytes, file has " + std::to_string(bytes.size() - 8));
   nlohmann::json header;
   try {
     header = nlohmann::json::parse(bytes.begin() + 8, bytes.begin() + 8 + (std::ptrdiff_t)n);
@@ -73,67 +116,37 @@ SafeTensors parse_safetensors(const std::string& bytes, const std::string& sourc
     throw FileError(source, std::string("corrupt safetensors header JSON: ") + e.what());
   }
   if (!header.is_object()) throw FileError(source, "corrupt safetensors header: not a JSON object");
+  *header_bytes = n;
+  return header;
+}
+}  // namespace
+
+SafeTensors parse_safetensors(const std::string& bytes, const std::string& source) {
+  uint64_t n = 0;
+  const nlohmann::json header = parse_header(bytes, source, &n);
   const uint64_t data_start = 8 + n;
   const uint64_t data_size = bytes.size() - data_start;
   SafeTensors st;
-  struct Entry {
-    std::string name;
-    uint64_t begin, end;
-    StTensor t;
-  };
   std::vector<Entry> entries;
   for (auto it = header.begin(); it != header.end(); ++it) {
     const std::string& name = it.key();
     const auto& v = it.value();
-    if (name == "__metadata__") {
-      if (!v.is_object()) throw FileError(source, "__metadata__ must be an object of strings");
-      for (auto m = v.begin(); m != v.end(); ++m) {
-        if (!m.value().is_string()) throw FileError(source, "__metadata__." + m.key() + " is not a string");
-        st.metadata[m.key()] = m.value().get<std::string>();
-      }
+    if (name != "__metadata__") {
+      entries.push_back(header_entry(name, v, data_size, source));
       continue;
     }
-    auto bad = [&](const std::string& why) { return FileError(source, "tensor '" + name + "': " + why); };
-    if (!v.is_object() || !v.contains("dtype") || !v.contains("shape") || !v.contains("data_offsets"))
-      throw bad("entry needs dtype, shape and data_offsets");
-    if (!v["dtype"].is_string()) throw bad("dtype is not a string");
-    Entry e;
-    e.name = name;
-    try {
-      e.t.dtype = dtype_from_name(v["dtype"].get<std::string>());
-    } catch (const Error& err) {
-      throw bad(err.what());
+    if (!v.is_object()) throw FileError(source, "__metadata__ must be an object of strings");
+    for (auto m = v.begin(); m != v.end(); ++m) {
+      if (!m.value().is_string()) throw FileError(source, "__metadata__." + m.key() + " is not a string");
+      st.metadata[m.key()] = m.value().get<std::string>();
     }
-    if (!v["shape"].is_array()) throw bad("shape is not an array");
-    uint64_t numel = 1;
-    for (auto& d : v["shape"]) {
-      if (!d.is_number_unsigned()) throw bad("shape entries must be non-negative integers");
-      uint64_t s = d.get<uint64_t>();
-      if (s != 0 && numel > std::numeric_limits<uint64_t>::max() / s / 8) throw bad("shape overflows");
-      numel *= s;
-      e.t.shape.push_back((int64_t)s);
-    }
-    const auto& off = v["data_offsets"];
-    if (!off.is_array() || off.size() != 2 || !off[0].is_number_unsigned() || !off[1].is_number_unsigned())
-      throw bad("data_offsets must be [begin, end]");
-    e.begin = off[0].get<uint64_t>();
-    e.end = off[1].get<uint64_t>();
-    if (e.begin > e.end) throw bad("data_offsets begin > end");
-    if (e.end > data_size)
-      throw bad("data ends at byte " + std::to_string(e.end) + " but the data section has " +
-                std::to_string(data_size) + " bytes (truncated file?)");
-    if (e.end - e.begin != numel * dtype_size(e.t.dtype))
-      throw bad("byte range " + std::to_string(e.end - e.begin) + " does not match shape x dtype (" +
-                std::to_string(numel * dtype_size(e.t.dtype)) + ")");
-    entries.push_back(std::move(e));
   }
   std::sort(entries.begin(), entries.end(), [](const Entry& a, const Entry& b) {
     return a.begin != b.begin ? a.begin < b.begin : a.end < b.end;
   });
   uint64_t prev_end = 0;
   for (auto& e : entries) {
-    if (e.begin < prev_end && e.end > e.begin)
-      throw FileError(source, "tensor '" + e.name + "': data overlaps the previous tensor");
+    if (e.begin < prev_end && e.end > e.begin) throw FileError(source, "tensor '" + e.name + "': data overlaps the previous tensor");
     prev_end = std::max(prev_end, e.end);
     e.t.bytes.assign(bytes.data() + data_start + e.begin, e.end - e.begin);
     st.tensors.emplace_back(e.name, std::move(e.t));
