@@ -205,59 +205,50 @@ ObsObject make_obj(const std::string& token, scene::AgentType type, const geom::
 struct TrackSample {
   double t, x, y, h, vx, vy;
 };
-}  // namespace
 
-TrafficFrames gt_traffic_frames(const scene::Scene& sc, int num_steps) {
-  TrafficFrames frames(num_steps);
-  auto object = [](const std::string& tok, const scene::Agent& a, const geom::Pose2& c, double vx, double vy) {
-    TrafficObject o;
-    o.token = tok;
-    o.type = a.type;
-    o.center = c;
-    o.length = a.box.length;
-    o.width = a.box.width;
-    const bool agent = !scene::is_static_type(a.type);
-    o.vx = agent ? vx : 0.0;
-    o.vy = agent ? vy : 0.0;
-    return o;
-  };
-  const double horizon = (num_steps - 1) * 0.1;
-  if (sc.agent_rate_hz >= 9.99) {
-    // Already the 10 Hz grid: frame k is step k.
-    for (auto& f : sc.agent_frames) {
-      int k = static_cast<int>(std::lround(f.t_s * 10.0));
-      if (k < 0 || k >= num_steps) continue;
-      for (auto& a : f.agents) frames[k].push_back(object(a.token, a, a.box.center, a.vx, a.vy));
-    }
-    return frames;
-  }
-  // 2 Hz frames -> linear 10 Hz interpolation (MetricCacheProcessor._interpolate_gt_observation).
-  struct Track {
-    const scene::Agent* first = nullptr;
-    std::vector<TrackSample> s;
-  };
-  std::vector<std::string> order;
-  std::unordered_map<std::string, Track> tracks;
+TrafficObject traffic_object(const std::string& tok, const scene::Agent& a, const geom::Pose2& c, double vx, double vy) {
+  TrafficObject o;
+  o.token = tok;
+  o.type = a.type;
+  o.center = c;
+  o.length = a.box.length;
+  o.width = a.box.width;
+  const bool agent = !scene::is_static_type(a.type);
+  o.vx = agent ? vx : 0.0;
+  o.vy = agent ? vy : 0.0;
+  return o;
+}
+
+// An agent's 2 Hz samples (headings unwrapped, as np.unwrap) and its first appearance.
+struct Track {
+  const scene::Agent* first = nullptr;
+  std::vector<TrackSample> s;
+};
+
+// The tracks of the scene's 2 Hz frames up to `horizon`, in order of first appearance.
+std::vector<std::pair<std::string, Track>> tracks_of(const scene::Scene& sc, double horizon) {
+  std::vector<std::pair<std::string, Track>> tracks;
+  std::unordered_map<std::string, size_t> index;
   const double res = 0.5;
-  int n_frames = static_cast<int>(horizon / res) + 1;
+  const int n_frames = static_cast<int>(horizon / res) + 1;
   for (int j = 0; j < n_frames; ++j) {
-    double t = static_cast<double>(j) * res;
+    const double t = static_cast<double>(j) * res;
     const scene::AgentFrame* fr = nullptr;
     for (auto& f : sc.agent_frames)
       if (std::fabs(f.t_s - t) < 1e-6) fr = &f;
     if (!fr) continue;
     for (auto& a : fr->agents) {
-      bool agent = !scene::is_static_type(a.type);
+      const bool agent = !scene::is_static_type(a.type);
       TrackSample ts{t, a.box.center.x, a.box.center.y, a.box.center.heading, agent ? a.vx : 0.0, agent ? a.vy : 0.0};
-      auto it = tracks.find(a.token);
-      if (it == tracks.end()) {
-        order.push_back(a.token);
+      auto it = index.find(a.token);
+      if (it == index.end()) {
+        index.emplace(a.token, tracks.size());
         Track tr;
         tr.first = &a;
         tr.s.push_back(ts);
-        tracks.emplace(a.token, std::move(tr));
+        tracks.emplace_back(a.token, std::move(tr));
       } else {
-        it->second.s.push_back(ts);
+        tracks[it->second].second.s.push_back(ts);
       }
     }
   }
@@ -267,14 +258,30 @@ TrafficFrames gt_traffic_frames(const scene::Scene& sc, int num_steps) {
     np_unwrap(h);
     for (size_t i = 0; i < h.size(); ++i) tr.s[i].h = h[i];
   }
+  return tracks;
+}
+}  // namespace
+
+TrafficFrames gt_traffic_frames(const scene::Scene& sc, int num_steps) {
+  TrafficFrames frames(num_steps);
+  if (sc.agent_rate_hz >= 9.99) {
+    // Already the 10 Hz grid: frame k is step k.
+    for (auto& f : sc.agent_frames) {
+      int k = static_cast<int>(std::lround(f.t_s * 10.0));
+      if (k < 0 || k >= num_steps) continue;
+      for (auto& a : f.agents) frames[k].push_back(traffic_object(a.token, a, a.box.center, a.vx, a.vy));
+    }
+    return frames;
+  }
+  // 2 Hz frames -> linear 10 Hz interpolation (MetricCacheProcessor._interpolate_gt_observation).
+  const auto tracks = tracks_of(sc, (num_steps - 1) * 0.1);
   for (int k = 0; k < num_steps; ++k) {
-    double t = static_cast<double>(k) * 0.1;
-    for (auto& tok : order) {
-      const Track& tr = tracks.at(tok);
+    const double t = static_cast<double>(k) * 0.1;
+    for (auto& [tok, tr] : tracks) {
       const scene::Agent& a0 = *tr.first;
-      double t0 = tr.s.front().t, t1 = tr.s.back().t;
+      const double t0 = tr.s.front().t, t1 = tr.s.back().t;
       if (t0 == t1) {  // QUIRK (spec §1.2): a single-frame track is held at every step
-        frames[k].push_back(object(tok, a0, a0.box.center, a0.vx, a0.vy));
+        frames[k].push_back(traffic_object(tok, a0, a0.box.center, a0.vx, a0.vy));
         continue;
       }
       if (!(t0 <= t && t <= t1)) continue;
@@ -283,7 +290,7 @@ TrafficFrames gt_traffic_frames(const scene::Scene& sc, int num_steps) {
       const TrackSample &lo = tr.s[i - 1], &hi = tr.s[i];
       auto lerp = [&](double a, double b) { return ((b - a) / (hi.t - lo.t)) * (t - lo.t) + a; };
       geom::Pose2 c{lerp(lo.x, hi.x), lerp(lo.y, hi.y), geom::wrap_angle(lerp(lo.h, hi.h))};
-      frames[k].push_back(object(tok, a0, c, lerp(lo.vx, hi.vx), lerp(lo.vy, hi.vy)));
+      frames[k].push_back(traffic_object(tok, a0, c, lerp(lo.vx, hi.vx), lerp(lo.vy, hi.vy)));
     }
   }
   return frames;
