@@ -53,10 +53,10 @@ cv::Scalar type_colour(scene::AgentType t) {
 }
 }  // namespace
 
-void draw_bev(cv::Mat& img, const scene::Scene& s, const BevStyle& st, const std::vector<BevTrajectory>& extra) {
-  img.create(st.height, st.width, CV_8UC3);
-  img.setTo(cv::Scalar(38, 38, 38));
-  View v{s.current().rear_axle, st};
+namespace {
+// The map: areas, markings, the route's roadblocks tinted, centrelines thin, and the first metres
+// of each lane connector in its light's colour at the style's time.
+void draw_map_layers(cv::Mat& img, const scene::Scene& s, const BevStyle& st, const View& v) {
   const auto& m = s.map;
   for (auto& a : m.carparks) fill(img, v.ring(a.polygon), {80, 80, 95});
   for (auto& r : m.roadblocks) fill(img, v.ring(r.polygon), {92, 92, 92});
@@ -65,11 +65,9 @@ void draw_bev(cv::Mat& img, const scene::Scene& s, const BevStyle& st, const std
   for (auto& a : m.walkways) fill(img, v.ring(a.polygon), {130, 150, 150});
   for (auto& a : m.crosswalks) line(img, v.ring(a.polygon), {210, 210, 210}, 1, true);
   for (auto& k : m.markings) line(img, v.ring(k.line), k.yellow ? cv::Scalar(40, 190, 220) : cv::Scalar(200, 200, 200), 1);
-  // Route roadblocks tinted, centrelines thin.
   for (auto& id : s.route_roadblock_ids)
     if (auto* rb = m.find_roadblock(id)) line(img, v.ring(rb->polygon), {90, 160, 90}, 1, true);
   for (auto& l : m.lanes) line(img, v.ring(l.centerline), {125, 125, 125}, 1);
-  // Traffic lights: colour the first metres of each connector.
   std::map<std::string, bool> red;
   if (!s.traffic_lights.empty()) {
     int fi = (int)std::lround(s.current_index + st.t_s / s.frame_interval_s);
@@ -84,7 +82,11 @@ void draw_bev(cv::Mat& img, const scene::Scene& s, const BevStyle& st, const std
     if (it != red.end()) line(img, v.ring(head), col, 3);
   }
   if (!s.route_centerline.empty()) line(img, v.ring(s.route_centerline), {80, 200, 80}, 1);
-  // Agents.
+}
+
+// The agents at the style's time (box, outline, a 1 s velocity tick) and the ego: its history and
+// future points and its box now.
+void draw_agents_and_ego(cv::Mat& img, const scene::Scene& s, const BevStyle& st, const View& v) {
   if (const scene::AgentFrame* f = s.agents_at(st.t_s))
     for (auto& a : f->agents) {
       auto c = geom::box_corners(a.box);
@@ -97,18 +99,38 @@ void draw_bev(cv::Mat& img, const scene::Scene& s, const BevStyle& st, const std
         line(img, v.ring({{a.box.center.x, a.box.center.y}, tip}), {240, 240, 240}, 1);
       }
     }
-  // Ego history / future.
   for (size_t i = 0; i < s.ego.size(); ++i) {
     cv::Point2f p = v.gpx({s.ego[i].rear_axle.x, s.ego[i].rear_axle.y});
     const bool fut = (int)i > s.current_index;
     cv::circle(img, p, fut ? 4 : 3, fut ? cv::Scalar(80, 255, 80) : cv::Scalar(200, 200, 255), -1, cv::LINE_AA);
   }
-  {
-    auto c = geom::box_corners(geom::ego_box(s.current().rear_axle));
-    auto r = v.ring({c[0], c[1], c[2], c[3]});
-    fill(img, r, {60, 220, 60});
-    line(img, r, {255, 255, 255}, 1, true);
-  }
+  auto c = geom::box_corners(geom::ego_box(s.current().rear_axle));
+  auto r = v.ring({c[0], c[1], c[2], c[3]});
+  fill(img, r, {60, 220, 60});
+  line(img, r, {255, 255, 255}, 1, true);
+}
+
+void draw_legend(cv::Mat& img, const scene::Scene& s, const std::vector<BevTrajectory>& extra) {
+  static const char* cmd[] = {"left", "straight", "right", "unknown"};
+  char buf[256];
+  std::snprintf(buf, sizeof buf, "%s  %s  %s  cmd=%s  v=%.1f m/s  a=%.1f m/s2", s.token.c_str(), s.scenario.c_str(), s.weather.c_str(),
+                cmd[(int)s.command], s.current().vx, s.current().ax);
+  cv::putText(img, buf, {8, 22}, cv::FONT_HERSHEY_SIMPLEX, 0.6, {255, 255, 255}, 1, cv::LINE_AA);
+  int y = 44;
+  for (auto& t : extra)
+    if (!t.label.empty()) {
+      cv::putText(img, t.label, {8, y}, cv::FONT_HERSHEY_SIMPLEX, 0.55, t.bgr, 1, cv::LINE_AA);
+      y += 20;
+    }
+}
+}  // namespace
+
+void draw_bev(cv::Mat& img, const scene::Scene& s, const BevStyle& st, const std::vector<BevTrajectory>& extra) {
+  img.create(st.height, st.width, CV_8UC3);
+  img.setTo(cv::Scalar(38, 38, 38));
+  View v{s.current().rear_axle, st};
+  draw_map_layers(img, s, st, v);
+  draw_agents_and_ego(img, s, st, v);
   for (auto& t : extra) {
     std::vector<Vec2> pts{{0, 0}};
     for (auto& p : t.poses) pts.push_back({p.x, p.y});
@@ -121,19 +143,7 @@ void draw_bev(cv::Mat& img, const scene::Scene& s, const BevStyle& st, const std
       }
     }
   }
-  if (st.legend) {
-    static const char* cmd[] = {"left", "straight", "right", "unknown"};
-    char buf[256];
-    std::snprintf(buf, sizeof buf, "%s  %s  %s  cmd=%s  v=%.1f m/s  a=%.1f m/s2", s.token.c_str(), s.scenario.c_str(),
-                  s.weather.c_str(), cmd[(int)s.command], s.current().vx, s.current().ax);
-    cv::putText(img, buf, {8, 22}, cv::FONT_HERSHEY_SIMPLEX, 0.6, {255, 255, 255}, 1, cv::LINE_AA);
-    int y = 44;
-    for (auto& t : extra)
-      if (!t.label.empty()) {
-        cv::putText(img, t.label, {8, y}, cv::FONT_HERSHEY_SIMPLEX, 0.55, t.bgr, 1, cv::LINE_AA);
-        y += 20;
-      }
-  }
+  if (st.legend) draw_legend(img, s, extra);
 }
 
 cv::Mat draw_bev(const scene::Scene& s, const BevStyle& st, const std::vector<BevTrajectory>& extra) {
