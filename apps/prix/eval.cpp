@@ -20,6 +20,7 @@
 #include "prix/eval/navsim_submission.h"
 #include "prix/eval/nuscenes_scene.h"
 #include "prix/eval/runner.h"
+#include "prix/eval/submission_recorder.h"
 #include "prix/report/report.h"
 #include "tensor_module.h"
 #include "verb.h"
@@ -79,73 +80,22 @@ AgentPtr make_agent(const Opts& o, bool cases_mode) {
 // test split without a logged future). Null for pdm-closed, which plans from the scorer's cache.
 using ScenePlan = std::function<Plan(const scene::Scene&)>;
 
-// What the agent planned per scene token, for --submission.
-struct Planned {
-  std::mutex m;
-  std::map<std::string, std::vector<geom::Pose2>> by_token;
-};
-
-// EPDMS also plans each scene's previous frame (for EC), right after the scene itself and on the
-// same worker thread: that plan belongs to another moment and must not stand for the scene.
-thread_local const scene::Scene* t_previous_frame = nullptr;
-
-AgentFn recording(AgentFn agent, std::shared_ptr<Planned> rec) {
-  return [agent = std::move(agent), rec = std::move(rec)](const scene::Scene& s, const SceneScorer& sc) {
-    const bool previous = &s == t_previous_frame;
-    t_previous_frame = previous ? nullptr : s.previous_frame.get();
-    auto traj = agent(s, sc);
-    if (!previous) {
-      std::lock_guard<std::mutex> lock(rec->m);
-      rec->by_token[s.token] = traj;
-    }
-    return traj;
-  };
-}
-
 // --submission: every scene of the split the agent planned (scored or not: a leaderboard split has
 // no logged future to score against), as NAVSIM's run_create_submission_pickle.py would write it.
 void write_submission(const Opts& o, SubmissionFormat format, const std::vector<std::string>& ids,
-                      const std::vector<SceneResult>& res, Planned& planned, const ScenePlan& plan,
+                      const std::vector<SceneResult>& res, const SubmissionRecorder& recorded, const ScenePlan& plan,
                       const scene::SceneSource& source) {
-  NavsimSubmission sub;
-  sub.meta = o.meta;
-  sub.format = format;
-  size_t missing = 0;
-  std::string first_missing;
-  for (size_t i = 0; i < ids.size(); ++i) {
-    const std::string& token = ids[i];
-    std::vector<geom::Pose2> traj;
-    std::string why;
-    auto it = planned.by_token.find(token);
-    if (it != planned.by_token.end()) {
-      traj = it->second;
-    } else if (plan) {
-      try {
-        traj = plan(source.load(token, false));
-      } catch (const std::exception& e) {
-        why = e.what();
-      }
-    } else {
-      why = res[i].error.empty() ? "not planned" : res[i].error;
-    }
-    if (why.empty() && traj.size() != 8) why = "trajectory has " + std::to_string(traj.size()) + " poses, NAVSIM needs 8";
-    if (!why.empty()) {
-      if (!missing++) first_missing = token + ": " + why;
-      continue;
-    }
-    // NAVSIM's second stage holds the synthetic scenes; v1 has only one stage.
-    auto& stage = format == SubmissionFormat::NavsimV2 && res[i].synthetic ? sub.second_stage : sub.first_stage;
-    stage[token] = std::move(traj);
-  }
+  const auto c = recorded.collect(ids, res, plan, source, format, o.meta);
+  const NavsimSubmission& sub = c.submission;
   write_navsim_submission(o.submission, sub);
   if (format == SubmissionFormat::NavsimV1)
     std::printf("submission: %zu scenes (%s) -> %s\n", sub.first_stage.size(), submission_format_name(format), o.submission.c_str());
   else
     std::printf("submission: %zu first-stage + %zu second-stage scenes (%s) -> %s\n", sub.first_stage.size(), sub.second_stage.size(),
                 submission_format_name(format), o.submission.c_str());
-  if (missing)
-    std::fprintf(stderr, "prix eval: submission: %zu of %zu scene(s) have no trajectory and are left out; first: %s\n", missing,
-                 ids.size(), first_missing.c_str());
+  if (c.missing)
+    std::fprintf(stderr, "prix eval: submission: %zu of %zu scene(s) have no trajectory and are left out; first: %s\n", c.missing,
+                 ids.size(), c.first_missing.c_str());
 }
 
 // Invalid scenes are left out of the means (never scored as zero) and listed in scenes.csv with
@@ -293,8 +243,8 @@ int eval_data(Opts& o, const RunOptions& opt, SubmissionFormat sub_format, std::
       agent = scoring_function(planner);
       if (o.agent != "pdm-closed") plan = [planner](const scene::Scene& s) { return planner->plan({&s, nullptr}); };
     }
-    auto planned = std::make_shared<Planned>();
-    if (!o.submission.empty()) agent = recording(agent, planned);
+    const SubmissionRecorder recorded;
+    if (!o.submission.empty()) agent = recorded.wrap(agent);
     const auto ids = source->tokens(o.split);
     warn_unused_trajectories(o, ids);
     std::vector<report::SceneInfo> info(ids.size());
@@ -338,7 +288,7 @@ int eval_data(Opts& o, const RunOptions& opt, SubmissionFormat sub_format, std::
       std::printf("%d/%zu valid scenes, mean score %.4f (%.2f on 0-100) -> %s\n", n, res.size(), s / n, 100 * s / n, o.out.c_str());
     else  // as summary.json says (null): no mean exists, and 0 would read as one
       std::printf("0/%zu valid scenes, mean score n/a (no valid scene) -> %s\n", res.size(), o.out.c_str());
-    if (!o.submission.empty()) write_submission(o, sub_format, ids, res, *planned, plan, *source);
+    if (!o.submission.empty()) write_submission(o, sub_format, ids, res, recorded, plan, *source);
     return report_invalid(res, o.allow_invalid);
 }
 
