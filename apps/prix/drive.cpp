@@ -7,6 +7,7 @@
 
 #include "prix/core/atomic_file.h"
 #include "prix/core/error.h"
+#include "prix/core/log.h"
 #include "prix/core/run_lock.h"
 #include "prix/core/safe_name.h"
 #include "prix/data/source_spec.h"
@@ -33,6 +34,10 @@ std::string world_dir(const std::string& spec) {
     throw Error("--data " + spec + ": prix drive needs a synthetic world dataset (world:DIR): it re-simulates the world");
   return dir;
 }
+
+// How long the world's scenario maps last at the expert's pace: pdm-closed's first off-road at
+// --duration-s 30 fell at 19.0-24.2 s on the seed-0 demo's test scenes; 15 s never reaches it.
+constexpr double kMappedDurationS = 18.0;
 
 prix::app::Verb v("drive", "closed-loop driving in the synthetic world: CLS (nuPlan) and Driving Score (Bench2Drive)",
                   [](CLI::App& sub) {
@@ -65,6 +70,11 @@ prix::app::Verb v("drive", "closed-loop driving in the synthetic world: CLS (nuP
     meta.drive.traffic = world::parse_traffic_mode(o->traffic);
     meta.drive.hide_hazards = o->hide_hazards;
     eval::check_drive_options(meta.drive);
+    // The world's episodes carry the roads of their scenario (about 19 s of driving at the
+    // expert's pace, docs/closed-loop.md "Limits"): past the map's end a route leaves the road.
+    if (o->duration_s > kMappedDurationS)
+      log_warn("drive: --duration-s " + std::to_string((int)o->duration_s) + " is longer than the world's maps carry (~" +
+               std::to_string((int)kMappedDurationS) + " s of driving): routes that reach the map's end leave the road there");
     const std::string dir = world_dir(o->data);
     const world::WorldConfig cfg = eval::world_config_of_dataset(dir);
     const auto source = data::open_scene_source("world:" + dir);
