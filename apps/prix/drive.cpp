@@ -35,6 +35,24 @@ std::string world_dir(const std::string& spec) {
   return dir;
 }
 
+// The run's scores and infractions, and its speed, on stdout.
+void print_drive_summary(const Opts& o, const std::string& agent, const std::string& data, const eval::DriveOptions& drive,
+                         const std::vector<eval::RouteResult>& routes, std::chrono::steady_clock::time_point t0) {
+  const auto s = eval::summarize_routes(routes);
+  const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  int replans = 0;
+  for (auto& r : routes) replans += (int)r.plans.size();
+  std::printf("%s: %d scenes of %s split %s, %s traffic, %.0f s at %g Hz replanning\n", agent.c_str(), s.routes, data.c_str(),
+              o.split.c_str(), o.traffic.c_str(), o.duration_s, o.replan_hz);
+  std::printf("  %s %.2f | Driving Score %.2f | success %.1f%% | route completion %.1f%% | efficiency %.1f | comfort %.1f%% | %d failed\n",
+              drive.traffic == world::TrafficMode::Reactive ? "CLS-R" : "CLS-NR", s.cls, s.driving_score, s.success_rate,
+              s.route_completion, s.efficiency, s.comfort, s.failed);
+  std::string inf;
+  for (auto& [k, n] : s.infractions) inf += (inf.empty() ? "" : ", ") + k + " " + std::to_string(n);
+  std::printf("  infractions: %s\n", inf.empty() ? "none" : inf.c_str());
+  std::printf("  %d replans in %.1f s wall (%.1f replans/s) -> %s\n", replans, wall, replans / std::max(wall, 1e-9), o.out.c_str());
+}
+
 // How long the world's scenario maps last at the expert's pace: pdm-closed's first off-road at
 // --duration-s 30 fell at 19.0-24.2 s on the seed-0 demo's test scenes; 15 s never reaches it.
 constexpr double kMappedDurationS = 18.0;
@@ -106,19 +124,7 @@ prix::app::Verb v("drive", "closed-loop driving in the synthetic world: CLS (nuP
         {{"data", meta.data}, {"split", o->split}, {"agent", agent->name()}, {"traffic", o->traffic},
          {"duration", std::to_string((int)o->duration_s) + " s"}, {"replanning", std::to_string(o->replan_hz).substr(0, 4) + " Hz"}});
     std::printf("report: %s/report.html (%.1f MB, %zu videos in videos/)\n", o->out.c_str(), st.html_bytes / 1e6, st.videos.size());
-    const auto s = eval::summarize_routes(routes);
-    const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    int replans = 0;
-    for (auto& r : routes) replans += (int)r.plans.size();
-    std::printf("%s: %d scenes of %s split %s, %s traffic, %.0f s at %g Hz replanning\n", agent->name().c_str(), s.routes,
-                source->name().c_str(), o->split.c_str(), o->traffic.c_str(), o->duration_s, o->replan_hz);
-    std::printf("  %s %.2f | Driving Score %.2f | success %.1f%% | route completion %.1f%% | efficiency %.1f | comfort %.1f%% | %d failed\n",
-                meta.drive.traffic == world::TrafficMode::Reactive ? "CLS-R" : "CLS-NR", s.cls, s.driving_score, s.success_rate,
-                s.route_completion, s.efficiency, s.comfort, s.failed);
-    std::string inf;
-    for (auto& [k, n] : s.infractions) inf += (inf.empty() ? "" : ", ") + k + " " + std::to_string(n);
-    std::printf("  infractions: %s\n", inf.empty() ? "none" : inf.c_str());
-    std::printf("  %d replans in %.1f s wall (%.1f replans/s) -> %s\n", replans, wall, replans / std::max(wall, 1e-9), o->out.c_str());
+    print_drive_summary(*o, agent->name(), source->name(), meta.drive, routes, t0);
     return 0;
   });
 });
