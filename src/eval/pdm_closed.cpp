@@ -297,24 +297,26 @@ std::vector<std::string> correct_route(const Scene& sc) {
 }
 
 namespace {
-// Forecast observation of PDM-Closed (PDMObservation.update), 26 maps at steps 0, 2, ..., 50.
-Observation forecast_observation(const Scene& sc, const std::unordered_map<std::string, const geom::Ring*>& route_lanes,
-                                 const std::vector<std::string>& route_lane_order, const SimState& ego) {
-  Observation obs;
-  const auto* f0 = sc.agents_at(0.0);
-  EgoCoords ec = ego_coords(ego.x, ego.y, ego.heading);
-  struct Item {
-    const scene::Agent* a;
-    double dist;
-    double dx, dy;
-  };
-  std::vector<Item> statics, veh, ped, bic;
-  if (f0) {
+// An object PDM-Closed forecasts: its agent, distance to the ego's centre, and constant velocity
+// along its heading (reversed when it drives backwards).
+struct ForecastItem {
+  const scene::Agent* a;
+  double dist;
+  double dx, dy;
+};
+
+// The agents at t = 0 within 100 m of the ego (their unique-object facts into `obs`), by kind,
+// each kind cut to PDM's nearest 50 statics / 50 vehicles / 25 pedestrians / 10 bicycles; the
+// dynamic ones (vehicles, pedestrians, bicycles in that order) into `dyn`.
+void forecast_items(const Scene& sc, const EgoCoords& ec, Observation& obs, std::vector<ForecastItem>& statics,
+                    std::vector<ForecastItem>& dyn) {
+  std::vector<ForecastItem> veh, ped, bic;
+  if (const auto* f0 = sc.agents_at(0.0))
     for (auto& a : f0->agents) {
       double ddx = ec.c[4].x - a.box.center.x, ddy = ec.c[4].y - a.box.center.y;
       if (std::hypot(ddx, ddy) > 100.0) continue;
       double cdx = a.box.center.x - ec.c[4].x, cdy = a.box.center.y - ec.c[4].y;
-      Item it{&a, std::sqrt(cdx * cdx + cdy * cdy), 0, 0};
+      ForecastItem it{&a, std::sqrt(cdx * cdx + cdy * cdy), 0, 0};
       UniqueObject u;
       u.type = a.type;
       u.is_agent = !scene::is_static_type(a.type);
@@ -335,18 +337,26 @@ Observation forecast_observation(const Scene& sc, const std::unordered_map<std::
       else if (a.type == scene::AgentType::Pedestrian) ped.push_back(it);
       else bic.push_back(it);
     }
-  }
-  auto nearest = [](std::vector<Item>& v, size_t k) {
-    std::stable_sort(v.begin(), v.end(), [](const Item& a, const Item& b) { return a.dist < b.dist; });
+  auto nearest = [](std::vector<ForecastItem>& v, size_t k) {
+    std::stable_sort(v.begin(), v.end(), [](const ForecastItem& a, const ForecastItem& b) { return a.dist < b.dist; });
     if (v.size() > k) v.resize(k);
   };
   nearest(statics, 50);
   nearest(veh, 50);
   nearest(ped, 25);
   nearest(bic, 10);
-  std::vector<Item> dyn = veh;
+  dyn = veh;
   dyn.insert(dyn.end(), ped.begin(), ped.end());
   dyn.insert(dyn.end(), bic.begin(), bic.end());
+}
+
+// Forecast observation of PDM-Closed (PDMObservation.update), 26 maps at steps 0, 2, ..., 50.
+Observation forecast_observation(const Scene& sc, const std::unordered_map<std::string, const geom::Ring*>& route_lanes,
+                                 const std::vector<std::string>& route_lane_order, const SimState& ego) {
+  Observation obs;
+  EgoCoords ec = ego_coords(ego.x, ego.y, ego.heading);
+  std::vector<ForecastItem> statics, dyn;
+  forecast_items(sc, ec, obs, statics, dyn);
   // Red lights on the corrected route.
   std::vector<std::pair<std::string, const geom::Ring*>> reds;
   if (!sc.traffic_lights.empty()) {
@@ -371,8 +381,7 @@ Observation forecast_observation(const Scene& sc, const std::unordered_map<std::
       o.centroid = geos::centroid(o.geom.get());
       m.push_back(std::move(o));
     };
-    for (auto& s : statics)
-      push(s.a->token, s.a->type, box_corners(s.a->box.center, s.a->box.length, s.a->box.width), false);
+    for (auto& s : statics) push(s.a->token, s.a->type, box_corners(s.a->box.center, s.a->box.length, s.a->box.width), false);
     for (auto& d : dyn) {
       auto c = box_corners(d.a->box.center, d.a->box.length, d.a->box.width);
       for (auto& p : c) {
