@@ -186,60 +186,70 @@ const Rgb kCarColours[] = {{200, 200, 205}, {30, 30, 35},  {150, 20, 25},  {20, 
                            {240, 240, 240}, {45, 45, 50}};
 const Rgb kShirts[] = {{180, 40, 40}, {40, 70, 160}, {230, 200, 60}, {40, 130, 70}, {220, 220, 220}, {60, 60, 60}, {200, 100, 30}};
 
+// A vehicle (or bicycle): under-body, body and cabin or a truck's cab and cargo box, lights.
+void add_vehicle(Obj& o, const scene::Agent& a, const geom::OrientedBox& b, bool braking, uint64_t h, const Ctx& cx) {
+  const bool night = cx.w.night;
+  const double H = a.height, L = b.length, W = b.width;
+  Rgb body = kCarColours[h % 12];
+  Rgb glass{35, 45, 60};
+  geom::OrientedBox under = b;
+  under.length *= 0.94, under.width *= 0.94;
+  add_box(o, under, 0.0, 0.38, {20, 20, 22}, {20, 20, 22}, cx);
+  if (H > 2.6) {  // truck: cab + cargo box
+    geom::OrientedBox cab = b, box = b;
+    cab.length = 0.22 * L;
+    cab.center.x += std::cos(b.center.heading) * (L / 2 - cab.length / 2);
+    cab.center.y += std::sin(b.center.heading) * (L / 2 - cab.length / 2);
+    box.length = 0.74 * L;
+    box.center.x -= std::cos(b.center.heading) * (L / 2 - box.length / 2);
+    box.center.y -= std::sin(b.center.heading) * (L / 2 - box.length / 2);
+    add_box(o, cab, 0.4, 0.78 * H, body, body, cx);
+    o.faces.push_back(side_quad(cab, 0, -0.8, 0.8, 0.5 * H, 0.72 * H, glass, false, cx));
+    Rgb cargo = (h >> 8) % 2 ? Rgb{225, 225, 220} : Rgb{170, 60, 40};
+    add_box(o, box, 0.45, H, cargo, cargo, cx);
+    o.faces.push_back(side_quad(box, 1, -0.95, -0.7, 0.5, 0.75, braking || night ? Rgb{255, 40, 30} : Rgb{130, 20, 20}, braking || night, cx));
+    o.faces.push_back(side_quad(box, 1, 0.7, 0.95, 0.5, 0.75, braking || night ? Rgb{255, 40, 30} : Rgb{130, 20, 20}, braking || night, cx));
+  } else {
+    const double zb = 0.3, zm = 0.58 * H;
+    add_box(o, b, zb, zm, body, body, cx);
+    geom::OrientedBox cabin = b;
+    cabin.length = 0.52 * L, cabin.width = 0.88 * W;
+    cabin.center.x -= std::cos(b.center.heading) * 0.06 * L;
+    cabin.center.y -= std::sin(b.center.heading) * 0.06 * L;
+    add_box(o, cabin, zm, H, glass, body, cx);
+    const Rgb tail = braking || night ? Rgb{255, 35, 25} : Rgb{140, 20, 20};
+    o.faces.push_back(side_quad(b, 1, -0.95, -0.62, zm - 0.2, zm - 0.05, tail, braking || night, cx));
+    o.faces.push_back(side_quad(b, 1, 0.62, 0.95, zm - 0.2, zm - 0.05, tail, braking || night, cx));
+    const Rgb head = night ? Rgb{255, 250, 220} : Rgb{210, 210, 200};
+    o.faces.push_back(side_quad(b, 0, -0.92, -0.6, zm - 0.2, zm - 0.06, head, night, cx));
+    o.faces.push_back(side_quad(b, 0, 0.6, 0.92, zm - 0.2, zm - 0.06, head, night, cx));
+  }
+}
+
+// A pedestrian: legs, shirt, head.
+void add_pedestrian(Obj& o, const scene::Agent& a, const geom::OrientedBox& b, uint64_t h, const Ctx& cx) {
+  const double H = a.height;
+  Rgb shirt = kShirts[h % 7], legs = (h >> 5) % 2 ? Rgb{40, 40, 60} : Rgb{70, 60, 50};
+  geom::OrientedBox lb = b;
+  lb.length = 0.3, lb.width = 0.42;
+  add_box(o, lb, 0, 0.48 * H, legs, legs, cx);
+  geom::OrientedBox tb = b;
+  tb.length = 0.32, tb.width = 0.5;
+  add_box(o, tb, 0.48 * H, 0.83 * H, shirt, shirt, cx);
+  geom::OrientedBox hb = b;
+  hb.length = 0.22, hb.width = 0.2;
+  add_box(o, hb, 0.86 * H, H, {205, 160, 130}, {60, 40, 30}, cx);
+}
+
 Obj make_agent(const scene::Agent& a, const geom::OrientedBox& b, bool braking, const Ctx& cx) {
   Obj o;
   o.centre = {b.center.x, b.center.y, a.height / 2};
   const uint64_t h = hash_str(a.token);
-  const bool night = cx.w.night;
   using T = scene::AgentType;
   if (a.type == T::Vehicle || a.type == T::Bicycle) {
-    const double H = a.height, L = b.length, W = b.width;
-    Rgb body = kCarColours[h % 12];
-    Rgb glass{35, 45, 60};
-    geom::OrientedBox under = b;
-    under.length *= 0.94, under.width *= 0.94;
-    add_box(o, under, 0.0, 0.38, {20, 20, 22}, {20, 20, 22}, cx);
-    if (H > 2.6) {  // truck: cab + cargo box
-      geom::OrientedBox cab = b, box = b;
-      cab.length = 0.22 * L;
-      cab.center.x += std::cos(b.center.heading) * (L / 2 - cab.length / 2);
-      cab.center.y += std::sin(b.center.heading) * (L / 2 - cab.length / 2);
-      box.length = 0.74 * L;
-      box.center.x -= std::cos(b.center.heading) * (L / 2 - box.length / 2);
-      box.center.y -= std::sin(b.center.heading) * (L / 2 - box.length / 2);
-      add_box(o, cab, 0.4, 0.78 * H, body, body, cx);
-      o.faces.push_back(side_quad(cab, 0, -0.8, 0.8, 0.5 * H, 0.72 * H, glass, false, cx));
-      Rgb cargo = (h >> 8) % 2 ? Rgb{225, 225, 220} : Rgb{170, 60, 40};
-      add_box(o, box, 0.45, H, cargo, cargo, cx);
-      o.faces.push_back(side_quad(box, 1, -0.95, -0.7, 0.5, 0.75, braking || night ? Rgb{255, 40, 30} : Rgb{130, 20, 20}, braking || night, cx));
-      o.faces.push_back(side_quad(box, 1, 0.7, 0.95, 0.5, 0.75, braking || night ? Rgb{255, 40, 30} : Rgb{130, 20, 20}, braking || night, cx));
-    } else {
-      const double zb = 0.3, zm = 0.58 * H;
-      add_box(o, b, zb, zm, body, body, cx);
-      geom::OrientedBox cabin = b;
-      cabin.length = 0.52 * L, cabin.width = 0.88 * W;
-      cabin.center.x -= std::cos(b.center.heading) * 0.06 * L;
-      cabin.center.y -= std::sin(b.center.heading) * 0.06 * L;
-      add_box(o, cabin, zm, H, glass, body, cx);
-      const Rgb tail = braking || night ? Rgb{255, 35, 25} : Rgb{140, 20, 20};
-      o.faces.push_back(side_quad(b, 1, -0.95, -0.62, zm - 0.2, zm - 0.05, tail, braking || night, cx));
-      o.faces.push_back(side_quad(b, 1, 0.62, 0.95, zm - 0.2, zm - 0.05, tail, braking || night, cx));
-      const Rgb head = night ? Rgb{255, 250, 220} : Rgb{210, 210, 200};
-      o.faces.push_back(side_quad(b, 0, -0.92, -0.6, zm - 0.2, zm - 0.06, head, night, cx));
-      o.faces.push_back(side_quad(b, 0, 0.6, 0.92, zm - 0.2, zm - 0.06, head, night, cx));
-    }
+    add_vehicle(o, a, b, braking, h, cx);
   } else if (a.type == T::Pedestrian) {
-    const double H = a.height;
-    Rgb shirt = kShirts[h % 7], legs = (h >> 5) % 2 ? Rgb{40, 40, 60} : Rgb{70, 60, 50};
-    geom::OrientedBox lb = b;
-    lb.length = 0.3, lb.width = 0.42;
-    add_box(o, lb, 0, 0.48 * H, legs, legs, cx);
-    geom::OrientedBox tb = b;
-    tb.length = 0.32, tb.width = 0.5;
-    add_box(o, tb, 0.48 * H, 0.83 * H, shirt, shirt, cx);
-    geom::OrientedBox hb = b;
-    hb.length = 0.22, hb.width = 0.2;
-    add_box(o, hb, 0.86 * H, H, {205, 160, 130}, {60, 40, 30}, cx);
+    add_pedestrian(o, a, b, h, cx);
   } else if (a.type == T::TrafficCone) {
     geom::OrientedBox base = b;
     add_box(o, base, 0, 0.05, {240, 100, 20}, {240, 100, 20}, cx);
