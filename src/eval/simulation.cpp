@@ -265,15 +265,82 @@ States simulate(const SimState& init, const std::vector<geom::Pose2>& reference)
   return simulate(init, r);
 }
 
+namespace {
+constexpr int kLqrHorizon = 10;
+
+// The lateral LQR's steering-rate command (nuPlan's LQRTracker._lateral_lqr_controller): the
+// error dynamics (lateral error, heading error, steering) propagated over the horizon with the
+// planned speeds and curvatures, then the one-step gain for a constant steering rate.
+double lateral_command(double e_lat, double e_head, double steering, double v, double a_cmd, const double (&kappa)[kLqrHorizon]) {
+  const double dt = kDt;
+  const double Qlat[3] = {1.0, 10.0, 0.0};
+  const double R_lat = 1.0;
+  double A[3][3] = {{1, 0, 0}, {0, 1, 0}, {0, 0, 1}};
+  double Bv[3] = {0, 0, 0};
+  double g[3] = {0, 0, 0};
+  double vj = v;
+  double run = 0.0;
+  for (int j = 0; j < kLqrHorizon; ++j) {
+    if (j > 0) {
+      run += a_cmd * dt;
+      vj = v + run;
+    }
+    double m01 = vj * dt, m12 = vj * dt / kWheelBase;
+    // M = I + [[0,m01,0],[0,0,m12],[0,0,0]]
+    double nA[3][3];
+    for (int c = 0; c < 3; ++c) {
+      nA[0][c] = A[0][c] + m01 * A[1][c];
+      nA[1][c] = A[1][c] + m12 * A[2][c];
+      nA[2][c] = A[2][c];
+    }
+    std::copy(&nA[0][0], &nA[0][0] + 9, &A[0][0]);
+    double nB[3] = {Bv[0] + m01 * Bv[1], Bv[1] + m12 * Bv[2], Bv[2] + dt};
+    std::copy(nB, nB + 3, Bv);
+    double gj1 = -vj * kappa[j] * dt;
+    double ng[3] = {g[0] + m01 * g[1], (g[1] + m12 * g[2]) + gj1, g[2]};
+    std::copy(ng, ng + 3, g);
+  }
+  double x0[3] = {e_lat, e_head, steering};
+  double e0[3];
+  for (int a = 0; a < 3; ++a) e0[a] = A[a][0] * x0[0] + A[a][1] * x0[1] + A[a][2] * x0[2] + g[a];
+  e0[1] = geom::wrap_angle(e0[1]);
+  e0[2] = geom::wrap_angle(e0[2]);
+  double num = Bv[0] * Qlat[0] * e0[0] + Bv[1] * Qlat[1] * e0[1] + Bv[2] * Qlat[2] * e0[2];
+  double den = Bv[0] * Qlat[0] * Bv[0] + Bv[1] * Qlat[1] * Bv[1] + Bv[2] * Qlat[2] * Bv[2] + R_lat;
+  return -num / den;
+}
+
+// One step of the kinematic bicycle (batch_kinematic_bicycle.py) under acceleration and
+// steering-rate commands, with their first-order lags.
+SimState bicycle_step(const SimState& s, double a_cmd, double u) {
+  const double dt = kDt, v = s.vx;
+  SimState n;
+  double a_new = dt / (dt + 0.2) * (a_cmd - s.ax) + s.ax;
+  double d_ideal = dt * u + s.steering;
+  double d_new = dt / (dt + 0.05) * (d_ideal - s.steering) + s.steering;
+  double rate = (d_new - s.steering) / dt;
+  n.x = s.x + (v * std::cos(s.heading)) * dt;
+  n.y = s.y + (v * std::sin(s.heading)) * dt;
+  n.heading = principal_value(s.heading + ((v * std::tan(s.steering)) / kWheelBase) * dt);
+  n.vx = v + a_new * dt;
+  n.vy = 0.0;
+  n.steering = std::clamp(s.steering + rate * dt, -kPi / 3.0, kPi / 3.0);
+  n.steering_rate = rate;
+  n.yaw_rate = n.vx * std::tan(n.steering) / kWheelBase;
+  n.yaw_accel = (n.yaw_rate - s.yaw_rate) / dt;
+  n.ax = a_new;
+  n.ay = 0.0;
+  return n;
+}
+}  // namespace
+
 States simulate(const SimState& init, const std::vector<TimedPose>& ref) {
   if (ref.size() != static_cast<size_t>(kNumStates)) throw Error("simulate: need 41 reference states");
   std::vector<double> vel, curv;
   fit_profiles(ref, vel, curv);
   const double dt = kDt;
-  const int N = 10;
+  const int N = kLqrHorizon;
   const double q_lon = 10.0, r_lon = 1.0;
-  const double Qlat[3] = {1.0, 10.0, 0.0};
-  const double R_lat = 1.0;
   States out(kNumStates);
   out[0] = init;
   for (int k = 0; k < kSimSteps; ++k) {
@@ -284,7 +351,7 @@ States simulate(const SimState& init, const std::vector<TimedPose>& ref) {
     double v = s.vx;
     int jstar = std::min(k + N, kSimSteps - 1);
     double v_ref = vel[jstar];
-    double kappa[N];
+    double kappa[kLqrHorizon];
     for (int j = 0; j < N; ++j) kappa[j] = (k + j < jstar) ? curv[k + j] : curv[jstar];
     double a_cmd, u;
     if (v_ref <= 0.2 && v <= 0.2) {
@@ -293,59 +360,9 @@ States simulate(const SimState& init, const std::vector<TimedPose>& ref) {
     } else {
       const double B = N * dt;
       a_cmd = -1.0 / (B * q_lon * B + r_lon) * B * q_lon * (v - v_ref);
-      // Lateral: propagate the error dynamics over the horizon with constant steering rate.
-      double A[3][3] = {{1, 0, 0}, {0, 1, 0}, {0, 0, 1}};
-      double Bv[3] = {0, 0, 0};
-      double g[3] = {0, 0, 0};
-      double vj = v;
-      double run = 0.0;
-      for (int j = 0; j < N; ++j) {
-        if (j > 0) {
-          run += a_cmd * dt;
-          vj = v + run;
-        }
-        double m01 = vj * dt, m12 = vj * dt / kWheelBase;
-        // M = I + [[0,m01,0],[0,0,m12],[0,0,0]]
-        double nA[3][3];
-        for (int c = 0; c < 3; ++c) {
-          nA[0][c] = A[0][c] + m01 * A[1][c];
-          nA[1][c] = A[1][c] + m12 * A[2][c];
-          nA[2][c] = A[2][c];
-        }
-        std::copy(&nA[0][0], &nA[0][0] + 9, &A[0][0]);
-        double nB[3] = {Bv[0] + m01 * Bv[1], Bv[1] + m12 * Bv[2], Bv[2] + dt};
-        std::copy(nB, nB + 3, Bv);
-        double gj1 = -vj * kappa[j] * dt;
-        double ng[3] = {g[0] + m01 * g[1], (g[1] + m12 * g[2]) + gj1, g[2]};
-        std::copy(ng, ng + 3, g);
-      }
-      double x0[3] = {e_lat, e_head, s.steering};
-      double e0[3];
-      for (int a = 0; a < 3; ++a) e0[a] = A[a][0] * x0[0] + A[a][1] * x0[1] + A[a][2] * x0[2] + g[a];
-      e0[1] = geom::wrap_angle(e0[1]);
-      e0[2] = geom::wrap_angle(e0[2]);
-      double num = Bv[0] * Qlat[0] * e0[0] + Bv[1] * Qlat[1] * e0[1] + Bv[2] * Qlat[2] * e0[2];
-      double den = Bv[0] * Qlat[0] * Bv[0] + Bv[1] * Qlat[1] * Bv[1] + Bv[2] * Qlat[2] * Bv[2] + R_lat;
-      u = -num / den;
+      u = lateral_command(e_lat, e_head, s.steering, v, a_cmd, kappa);
     }
-    // Kinematic bicycle (batch_kinematic_bicycle.py).
-    SimState n;
-    double a_new = dt / (dt + 0.2) * (a_cmd - s.ax) + s.ax;
-    double d_ideal = dt * u + s.steering;
-    double d_new = dt / (dt + 0.05) * (d_ideal - s.steering) + s.steering;
-    double rate = (d_new - s.steering) / dt;
-    n.x = s.x + (v * std::cos(s.heading)) * dt;
-    n.y = s.y + (v * std::sin(s.heading)) * dt;
-    n.heading = principal_value(s.heading + ((v * std::tan(s.steering)) / kWheelBase) * dt);
-    n.vx = v + a_new * dt;
-    n.vy = 0.0;
-    n.steering = std::clamp(s.steering + rate * dt, -kPi / 3.0, kPi / 3.0);
-    n.steering_rate = rate;
-    n.yaw_rate = n.vx * std::tan(n.steering) / kWheelBase;
-    n.yaw_accel = (n.yaw_rate - s.yaw_rate) / dt;
-    n.ax = a_new;
-    n.ay = 0.0;
-    out[k + 1] = n;
+    out[k + 1] = bicycle_step(s, a_cmd, u);
   }
   return out;
 }
