@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <functional>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -86,6 +87,81 @@ NavsimSpec parse_navsim_spec(const std::string& rest) {
   return s;
 }
 
+namespace {
+// A frame's annotations as agents in the global frame (boxes and velocities rotated by the ego's
+// heading, NAVSIM's normalize_angle applied twice as there).
+AgentFrame agent_frame(const NavsimFrame& f, const EgoState& e, double t_s, const std::function<void(const std::string&)>& fail) {
+  AgentFrame af;
+  af.t_s = t_s;
+  if (!f.has_anns) fail("frame " + f.token + " has no annotations (anns): private test logs cannot be scored or trained on");
+  const double cs = std::cos(e.rear_axle.heading), sn = std::sin(e.rear_axle.heading);
+  for (auto& an : f.anns) {
+    Agent ag;
+    try {
+      ag.type = agent_type_from_name(an.name);
+    } catch (const Error&) {
+      fail("frame " + f.token + ": unknown object class '" + an.name + "' in anns.gt_names");
+    }
+    ag.token = an.track_token;
+    ag.category = an.name;
+    const double lx = an.box[0], ly = an.box[1];
+    const double hd = geom::wrap_angle(an.box[6] + e.rear_axle.heading);
+    ag.box.center = {lx * cs - ly * sn + e.rear_axle.x, lx * sn + ly * cs + e.rear_axle.y, geom::wrap_angle(hd)};
+    ag.box.length = an.box[3];
+    ag.box.width = an.box[4];
+    ag.height = an.box[5];
+    ag.z = an.box[2];
+    ag.vx = an.velocity[0] * cs - an.velocity[1] * sn;
+    ag.vy = an.velocity[0] * sn + an.velocity[1] * cs;
+    af.agents.push_back(std::move(ag));
+  }
+  return af;
+}
+
+// The current frame's front cameras: intrinsics, camera -> ego (lidar2ego * sensor2lidar), the
+// image path inside the blobs folder (symlinks included: a data_path of ../../etc/passwd is
+// refused) and, with_images, the checked 1920x1080 image.
+std::vector<Camera> front_cameras(const NavsimFrame& cur, const std::string& blobs_dir, bool with_images, const std::string& log_path,
+                                  const std::function<void(const std::string&)>& fail) {
+  Rigid3 lidar_to_ego;
+  const auto r = navsim_quaternion_matrix(cur.lidar2ego_rotation);
+  std::copy(r.begin(), r.end(), lidar_to_ego.rotation);
+  std::copy(cur.lidar2ego_translation.begin(), cur.lidar2ego_translation.end(), lidar_to_ego.translation);
+  std::vector<Camera> cams;
+  for (auto& [channel, name] : kFrontCameras) {
+    const NavsimCameraInfo* info = nullptr;
+    for (auto& c : cur.cams)
+      if (c.channel == channel) info = &c;
+    if (!info) fail(std::string("the current frame has no ") + channel + " in cams");
+    Camera cam;
+    cam.name = name;
+    cam.width = kNuplanImageWidth;
+    cam.height = kNuplanImageHeight;
+    cam.fx = info->intrinsic[0];
+    cam.cx = info->intrinsic[2];
+    cam.fy = info->intrinsic[4];
+    cam.cy = info->intrinsic[5];
+    Rigid3 sensor_to_lidar;
+    std::copy(info->sensor2lidar_rotation.begin(), info->sensor2lidar_rotation.end(), sensor_to_lidar.rotation);
+    std::copy(info->sensor2lidar_translation.begin(), info->sensor2lidar_translation.end(), sensor_to_lidar.translation);
+    const Rigid3 cam_to_ego = sensor_to_lidar.then(lidar_to_ego);
+    std::copy(std::begin(cam_to_ego.rotation), std::end(cam_to_ego.rotation), cam.rotation);
+    std::copy(std::begin(cam_to_ego.translation), std::end(cam_to_ego.translation), cam.translation);
+    cam.image_path = resolve_under(blobs_dir, info->data_path, log_path, "scene " + cur.token + ": cams." + channel + ".data_path");
+    if (with_images) {
+      if (!file_exists(cam.image_path)) throw FileError(cam.image_path, "missing " + std::string(channel) + " image of scene " + cur.token);
+      RgbImage img = read_image_rgb(cam.image_path);
+      if (img.width != kNuplanImageWidth || img.height != kNuplanImageHeight)
+        throw FileError(cam.image_path, "image is " + std::to_string(img.width) + "x" + std::to_string(img.height) +
+                                            ", nuPlan cameras are 1920x1080 (the feature builders crop for that size)");
+      cam.image_rgb = std::move(img.rgb);
+    }
+    cams.push_back(std::move(cam));
+  }
+  return cams;
+}
+}  // namespace
+
 Scene navsim_scene(const std::vector<NavsimFrame>& frames, int start, const NavsimSceneFilter& filter,
                    const std::string& blobs_dir, const NuplanMaps* maps, bool with_images, const std::string& log_path) {
   const int n = filter.num_frames(), h = filter.num_history_frames - 1;
@@ -93,7 +169,9 @@ Scene navsim_scene(const std::vector<NavsimFrame>& frames, int start, const Navs
     throw FileError(log_path, "a scene needs " + std::to_string(n) + " frames from frame " + std::to_string(start) +
                                   ", the log has " + std::to_string(frames.size()));
   const NavsimFrame& cur = frames[start + h];
-  auto fail = [&](const std::string& what) -> void { throw FileError(log_path, "scene " + cur.token + ": " + what); };
+  const std::function<void(const std::string&)> fail = [&](const std::string& what) {
+    throw FileError(log_path, "scene " + cur.token + ": " + what);
+  };
   // The token names the scene's folder in a converted dataset and its files in caches.
   check_plain_name(cur.token, log_path, "frame " + std::to_string(start + h) + ": token");
   Scene sc;
@@ -114,34 +192,7 @@ Scene navsim_scene(const std::vector<NavsimFrame>& frames, int start, const Navs
     e.ay = static_cast<float>(f.ego_dynamic_state[3]);
     e.time_us = f.timestamp_us;
     sc.ego.push_back(e);
-
-    AgentFrame af;
-    af.t_s = (i - h) * 0.5;
-    if (!f.has_anns) fail("frame " + f.token + " has no annotations (anns): private test logs cannot be scored or trained on");
-    const double cs = std::cos(e.rear_axle.heading), sn = std::sin(e.rear_axle.heading);
-    for (auto& an : f.anns) {
-      Agent ag;
-      try {
-        ag.type = agent_type_from_name(an.name);
-      } catch (const Error&) {
-        fail("frame " + f.token + ": unknown object class '" + an.name + "' in anns.gt_names");
-      }
-      ag.token = an.track_token;
-      ag.category = an.name;
-      const double lx = an.box[0], ly = an.box[1];
-      // NAVSIM's normalize_angle (arctan2(sin a, cos a)) = geom::wrap_angle, applied twice as there.
-      const double hd = geom::wrap_angle(an.box[6] + e.rear_axle.heading);
-      ag.box.center = {lx * cs - ly * sn + e.rear_axle.x, lx * sn + ly * cs + e.rear_axle.y, geom::wrap_angle(hd)};
-      ag.box.length = an.box[3];
-      ag.box.width = an.box[4];
-      ag.height = an.box[5];
-      ag.z = an.box[2];
-      ag.vx = an.velocity[0] * cs - an.velocity[1] * sn;
-      ag.vy = an.velocity[0] * sn + an.velocity[1] * cs;
-      af.agents.push_back(std::move(ag));
-    }
-    sc.agent_frames.push_back(std::move(af));
-
+    sc.agent_frames.push_back(agent_frame(f, e, (i - h) * 0.5, fail));
     std::vector<TrafficLight> lights;
     for (auto& [id, red] : f.traffic_lights) lights.push_back({id, red});
     sc.traffic_lights.push_back(std::move(lights));
@@ -159,45 +210,7 @@ Scene navsim_scene(const std::vector<NavsimFrame>& frames, int start, const Navs
   } else {
     sc.map.name = cur.map_location;
   }
-
-  Rigid3 lidar_to_ego;
-  {
-    const auto r = navsim_quaternion_matrix(cur.lidar2ego_rotation);
-    std::copy(r.begin(), r.end(), lidar_to_ego.rotation);
-    std::copy(cur.lidar2ego_translation.begin(), cur.lidar2ego_translation.end(), lidar_to_ego.translation);
-  }
-  for (auto& [channel, name] : kFrontCameras) {
-    const NavsimCameraInfo* info = nullptr;
-    for (auto& c : cur.cams)
-      if (c.channel == channel) info = &c;
-    if (!info) fail(std::string("the current frame has no ") + channel + " in cams");
-    Camera cam;
-    cam.name = name;
-    cam.width = kNuplanImageWidth;
-    cam.height = kNuplanImageHeight;
-    cam.fx = info->intrinsic[0];
-    cam.cx = info->intrinsic[2];
-    cam.fy = info->intrinsic[4];
-    cam.cy = info->intrinsic[5];
-    // camera -> ego = lidar2ego * sensor2lidar.
-    Rigid3 sensor_to_lidar;
-    std::copy(info->sensor2lidar_rotation.begin(), info->sensor2lidar_rotation.end(), sensor_to_lidar.rotation);
-    std::copy(info->sensor2lidar_translation.begin(), info->sensor2lidar_translation.end(), sensor_to_lidar.translation);
-    const Rigid3 cam_to_ego = sensor_to_lidar.then(lidar_to_ego);
-    std::copy(std::begin(cam_to_ego.rotation), std::end(cam_to_ego.rotation), cam.rotation);
-    std::copy(std::begin(cam_to_ego.translation), std::end(cam_to_ego.translation), cam.translation);
-    // Inside the blobs folder, symlinks included: a data_path of ../../etc/passwd is refused.
-    cam.image_path = resolve_under(blobs_dir, info->data_path, log_path, "scene " + cur.token + ": cams." + channel + ".data_path");
-    if (with_images) {
-      if (!file_exists(cam.image_path)) throw FileError(cam.image_path, "missing " + std::string(channel) + " image of scene " + cur.token);
-      RgbImage img = read_image_rgb(cam.image_path);
-      if (img.width != kNuplanImageWidth || img.height != kNuplanImageHeight)
-        throw FileError(cam.image_path, "image is " + std::to_string(img.width) + "x" + std::to_string(img.height) +
-                                            ", nuPlan cameras are 1920x1080 (the feature builders crop for that size)");
-      cam.image_rgb = std::move(img.rgb);
-    }
-    sc.cameras.push_back(std::move(cam));
-  }
+  sc.cameras = front_cameras(cur, blobs_dir, with_images, log_path, fail);
   return sc;
 }
 
