@@ -222,6 +222,67 @@ std::optional<std::string> opt_str(const Value* dict, const char* key, const Whe
   return as_str(v, w, key);
 }
 
+// frame.traffic_lights: (lane_connector_id, is_red) pairs; ids may be strings or integers.
+void read_traffic_lights(const Value* d, const Where& w, NavsimFrame& f) {
+  const Value* tl = need(d, "traffic_lights", w);
+  if (!tl->is(K::List) && !tl->is(K::Tuple)) w.fail("traffic_lights", "expected a list of (lane_connector_id, is_red)");
+  for (auto* e : tl->items) {
+    if ((!e->is(K::Tuple) && !e->is(K::List)) || e->items.size() != 2)
+      w.fail("traffic_lights", "an entry is not a (lane_connector_id, is_red) pair");
+    w.charge(sizeof(std::pair<std::string, bool>), "traffic_lights");
+    const Value* id = e->items[0];
+    std::string sid = id->is(K::Str) ? as_str(id, w, "traffic_lights[].lane_connector_id")
+                                     : std::to_string(as_int(id, w, "traffic_lights[].lane_connector_id"));
+    f.traffic_lights.emplace_back(sid, as_bool(e->items[1], w, "traffic_lights[].is_red"));
+  }
+}
+
+// frame.cams: each camera's image path, sensor2lidar, intrinsics and distortion.
+void read_cams(const Value* d, const Where& w, NavsimFrame& f) {
+  const Value* cams = need(d, "cams", w);
+  if (!cams->is(K::Dict)) w.fail("cams", "not a dict");
+  for (auto& [k, v] : cams->entries) {
+    NavsimCameraInfo c;
+    c.channel = as_str(k, w, "cams");
+    const std::string p = "cams." + c.channel;
+    c.data_path = as_str(need(v, "data_path", w, p), w, p + ".data_path");
+    c.sensor2lidar_rotation = fixed<9>(need(v, "sensor2lidar_rotation", w, p), w, p + ".sensor2lidar_rotation");
+    c.sensor2lidar_translation = fixed<3>(need(v, "sensor2lidar_translation", w, p), w, p + ".sensor2lidar_translation");
+    c.intrinsic = fixed<9>(need(v, "cam_intrinsic", w, p), w, p + ".cam_intrinsic");
+    c.distortion = fixed<5>(need(v, "distortion", w, p), w, p + ".distortion");
+    f.cams.push_back(std::move(c));
+  }
+}
+
+// frame.anns: the boxes, velocities, names and tokens, of one length each (as NAVSIM asserts).
+void read_anns(const Value* anns, const Where& w, NavsimFrame& f) {
+  f.has_anns = true;
+  std::vector<double> boxes, vel;
+  flatten(need(anns, "gt_boxes", w, "anns"), boxes, w, "anns.gt_boxes");
+  flatten(need(anns, "gt_velocity_3d", w, "anns"), vel, w, "anns.gt_velocity_3d");
+  auto names = strings(need(anns, "gt_names", w, "anns"), w, "anns.gt_names");
+  auto inst = strings(need(anns, "instance_tokens", w, "anns"), w, "anns.instance_tokens");
+  auto track = strings(need(anns, "track_tokens", w, "anns"), w, "anns.track_tokens");
+  const size_t n = names.size();
+  // NAVSIM's Annotations.__post_init__ asserts equal lengths; so do we.
+  if (boxes.size() != 7 * n || vel.size() != 3 * n || inst.size() != n || track.size() != n)
+    w.fail("anns", "gt_boxes (" + std::to_string(boxes.size() / 7) + "), gt_velocity_3d (" +
+                       std::to_string(vel.size() / 3) + "), gt_names (" + std::to_string(n) + "), instance_tokens (" +
+                       std::to_string(inst.size()) + ") and track_tokens (" + std::to_string(track.size()) +
+                       ") differ in length");
+  f.anns.resize(n);
+  for (size_t i = 0; i < n; ++i) {
+    auto& a = f.anns[i];
+    for (int j = 0; j < 7; ++j) a.box[j] = boxes[7 * i + j];
+    for (int j = 0; j < 3; ++j) a.velocity[j] = vel[3 * i + j];
+    a.name = names[i];
+    a.instance_token = inst[i];
+    a.track_token = track[i];
+    for (int j = 0; j < 7; ++j)
+      if (!std::isfinite(a.box[j])) w.fail("anns.gt_boxes", "box " + std::to_string(i) + " is not finite");
+  }
+}
+
 NavsimFrame read_frame(const Value* d, size_t index, const std::string& source, size_t* budget) {
   Where w{source, index, "", budget};
   if (!d->is(K::Dict)) w.fail("(frame)", std::string("a frame must be a dict, got ") + io::kind_name(d->kind));
@@ -256,67 +317,15 @@ NavsimFrame read_frame(const Value* d, size_t index, const std::string& source, 
     if (!std::isfinite(x)) w.fail("ego2global_rotation", "not finite");
   for (double x : f.ego_dynamic_state)
     if (!std::isfinite(x)) w.fail("ego_dynamic_state", "not finite");
-  {
-    const Value* tl = need(d, "traffic_lights", w);
-    if (!tl->is(K::List) && !tl->is(K::Tuple)) w.fail("traffic_lights", "expected a list of (lane_connector_id, is_red)");
-    for (auto* e : tl->items) {
-      if ((!e->is(K::Tuple) && !e->is(K::List)) || e->items.size() != 2)
-        w.fail("traffic_lights", "an entry is not a (lane_connector_id, is_red) pair");
-      w.charge(sizeof(std::pair<std::string, bool>), "traffic_lights");
-      const Value* id = e->items[0];
-      std::string sid = id->is(K::Str) ? as_str(id, w, "traffic_lights[].lane_connector_id")
-                                       : std::to_string(as_int(id, w, "traffic_lights[].lane_connector_id"));
-      f.traffic_lights.emplace_back(sid, as_bool(e->items[1], w, "traffic_lights[].is_red"));
-    }
-  }
-  {
-    const Value* cams = need(d, "cams", w);
-    if (!cams->is(K::Dict)) w.fail("cams", "not a dict");
-    for (auto& [k, v] : cams->entries) {
-      NavsimCameraInfo c;
-      c.channel = as_str(k, w, "cams");
-      const std::string p = "cams." + c.channel;
-      c.data_path = as_str(need(v, "data_path", w, p), w, p + ".data_path");
-      c.sensor2lidar_rotation = fixed<9>(need(v, "sensor2lidar_rotation", w, p), w, p + ".sensor2lidar_rotation");
-      c.sensor2lidar_translation = fixed<3>(need(v, "sensor2lidar_translation", w, p), w, p + ".sensor2lidar_translation");
-      c.intrinsic = fixed<9>(need(v, "cam_intrinsic", w, p), w, p + ".cam_intrinsic");
-      c.distortion = fixed<5>(need(v, "distortion", w, p), w, p + ".distortion");
-      f.cams.push_back(std::move(c));
-    }
-  }
+  read_traffic_lights(d, w, f);
+  read_cams(d, w, f);
   {
     const Value* lp = d->get("lidar_path");
     if (lp && !lp->is(K::None)) f.lidar_path = as_str(lp, w, "lidar_path");
   }
   f.sample_prev = opt_str(d, "sample_prev", w);
   f.sample_next = opt_str(d, "sample_next", w);
-  if (const Value* anns = d->get("anns")) {
-    f.has_anns = true;
-    std::vector<double> boxes, vel;
-    flatten(need(anns, "gt_boxes", w, "anns"), boxes, w, "anns.gt_boxes");
-    flatten(need(anns, "gt_velocity_3d", w, "anns"), vel, w, "anns.gt_velocity_3d");
-    auto names = strings(need(anns, "gt_names", w, "anns"), w, "anns.gt_names");
-    auto inst = strings(need(anns, "instance_tokens", w, "anns"), w, "anns.instance_tokens");
-    auto track = strings(need(anns, "track_tokens", w, "anns"), w, "anns.track_tokens");
-    const size_t n = names.size();
-    // NAVSIM's Annotations.__post_init__ asserts equal lengths; so do we.
-    if (boxes.size() != 7 * n || vel.size() != 3 * n || inst.size() != n || track.size() != n)
-      w.fail("anns", "gt_boxes (" + std::to_string(boxes.size() / 7) + "), gt_velocity_3d (" +
-                         std::to_string(vel.size() / 3) + "), gt_names (" + std::to_string(n) + "), instance_tokens (" +
-                         std::to_string(inst.size()) + ") and track_tokens (" + std::to_string(track.size()) +
-                         ") differ in length");
-    f.anns.resize(n);
-    for (size_t i = 0; i < n; ++i) {
-      auto& a = f.anns[i];
-      for (int j = 0; j < 7; ++j) a.box[j] = boxes[7 * i + j];
-      for (int j = 0; j < 3; ++j) a.velocity[j] = vel[3 * i + j];
-      a.name = names[i];
-      a.instance_token = inst[i];
-      a.track_token = track[i];
-      for (int j = 0; j < 7; ++j)
-        if (!std::isfinite(a.box[j])) w.fail("anns.gt_boxes", "box " + std::to_string(i) + " is not finite");
-    }
-  }
+  if (const Value* anns = d->get("anns")) read_anns(anns, w, f);
   return f;
 }
 
