@@ -264,6 +264,95 @@ void read_trajectory(const Ctx& c, const json& t, scene::Scene& s) {
   s.trajectory = c.poses(c.get(t, "poses"), "trajectory.poses");
 }
 
+// The case's map: lanes, connectors, roadblocks (which give their lanes roadblock ids and lane
+// indices), roadblock connectors, intersections, car parks.
+scene::Map parse_case_map(const Ctx& c, const json& m) {
+  scene::Map map;
+  if (m.contains("map_name") && m["map_name"].is_string()) map.name = m["map_name"];
+  auto arr = [&](const char* k) -> json {
+    if (!m.contains(k)) return json::array();
+    return m.at(k);
+  };
+  for (auto& l : arr("lanes")) {
+    scene::Lane lane;
+    lane.id = c.str(l, "id");
+    lane.centerline = c.pts(l, "centerline");
+    lane.polygon = c.pts(l, "polygon");
+    lane.speed_limit_mps = c.opt_num(l, "speed_limit_mps");
+    map.lanes.push_back(std::move(lane));
+  }
+  for (auto& l : arr("lane_connectors")) {
+    scene::LaneConnector lc;
+    lc.id = c.str(l, "id");
+    lc.from_lane_id = c.str(l, "from_lane_id");
+    lc.to_lane_id = c.str(l, "to_lane_id");
+    lc.centerline = c.pts(l, "centerline");
+    lc.polygon = c.pts(l, "polygon");
+    lc.speed_limit_mps = c.opt_num(l, "speed_limit_mps");
+    map.lane_connectors.push_back(std::move(lc));
+  }
+  for (auto& r : arr("roadblocks")) {
+    scene::Roadblock rb;
+    rb.id = c.str(r, "id");
+    rb.lane_ids = c.ids(r, "lane_ids");
+    rb.polygon = c.pts(r, "polygon");
+    map.roadblocks.push_back(std::move(rb));
+  }
+  for (auto& r : arr("roadblock_connectors")) {
+    scene::RoadblockConnector rb;
+    rb.id = c.str(r, "id");
+    rb.lane_connector_ids = c.ids(r, "lane_connector_ids");
+    rb.from_roadblock_id = c.str(r, "from_roadblock_id");
+    rb.to_roadblock_id = c.str(r, "to_roadblock_id");
+    if (r.contains("intersection_id") && !r["intersection_id"].is_null()) rb.intersection_id = c.str(r, "intersection_id");
+    rb.polygon = c.pts(r, "polygon");
+    map.roadblock_connectors.push_back(std::move(rb));
+  }
+  for (auto& r : arr("intersections")) map.intersections.push_back({c.str(r, "id"), c.pts(r, "polygon")});
+  for (auto& r : arr("carparks")) map.carparks.push_back({c.str(r, "id"), c.pts(r, "polygon")});
+  for (auto& rb : map.roadblocks)
+    for (size_t i = 0; i < rb.lane_ids.size(); ++i)
+      for (auto& l : map.lanes)
+        if (l.id == rb.lane_ids[i]) {
+          l.roadblock_id = rb.id;
+          l.lane_index = static_cast<int>(i);
+        }
+  for (auto& rb : map.roadblock_connectors)
+    for (auto& id : rb.lane_connector_ids)
+      for (auto& l : map.lane_connectors)
+        if (l.id == id) l.roadblock_connector_id = rb.id;
+  return map;
+}
+
+// The case's previous frame (EPDMS's extended comfort): its current state the -0.5 s one of
+// `history`, its own human future, agents and lights (else the scene's), and its trajectory.
+std::shared_ptr<scene::Scene> parse_previous_frame(const Ctx& c, const json& j, const scene::Scene& s,
+                                                   const std::vector<scene::EgoState>& history, const std::string& name,
+                                                   const std::string& file) {
+  const json& pf = j["previous_frame"];
+  if (!pf.is_object()) c.fail("previous_frame", "must be an object");
+  auto prev = std::make_shared<scene::Scene>();
+  prev->token = sha1_hex(name + "/previous_frame").substr(0, 16);
+  prev->log_name = s.log_name;
+  prev->scenario = name + " (previous frame)";
+  prev->map = s.map;
+  prev->route_roadblock_ids = s.route_roadblock_ids;
+  // Its current state is the -0.5 s one; its own history the three before it.
+  prev->ego.assign(history.begin(), history.end());
+  prev->current_index = 3;
+  Ctx pc{file, c.where + "previous_frame."};
+  if (pf.contains("human_trajectory")) append_human_future(pc, pf["human_trajectory"], *prev);
+  if (pf.contains("agents")) {
+    read_agents(pc, pf["agents"], *prev);
+  } else {
+    prev->agent_rate_hz = 10.0;
+    prev->agent_frames = {scene::AgentFrame{}};
+  }
+  read_traffic_lights(pc, pf.contains("traffic_lights") ? pf : j, *prev);
+  read_trajectory(pc, pc.get(pf, "trajectory"), *prev);
+  return prev;
+}
+
 NavsimCase parse_navsim(const json& j, const std::string& file) {
   Ctx c{file, ""};
   NavsimCase out;
@@ -277,60 +366,7 @@ NavsimCase parse_navsim(const json& j, const std::string& file) {
   s.token = j.contains("token") ? c.str(j, "token") : sha1_hex(out.name).substr(0, 16);
   s.log_name = j.contains("log_name") ? c.str(j, "log_name") : "json-log";
   s.scenario = out.name;
-  const json& m = c.get(j, "map");
-  if (m.contains("map_name") && m["map_name"].is_string()) s.map.name = m["map_name"];
-  auto arr = [&](const char* k) -> json {
-    if (!m.contains(k)) return json::array();
-    return m.at(k);
-  };
-  for (auto& l : arr("lanes")) {
-    scene::Lane lane;
-    lane.id = c.str(l, "id");
-    lane.centerline = c.pts(l, "centerline");
-    lane.polygon = c.pts(l, "polygon");
-    lane.speed_limit_mps = c.opt_num(l, "speed_limit_mps");
-    s.map.lanes.push_back(std::move(lane));
-  }
-  for (auto& l : arr("lane_connectors")) {
-    scene::LaneConnector lc;
-    lc.id = c.str(l, "id");
-    lc.from_lane_id = c.str(l, "from_lane_id");
-    lc.to_lane_id = c.str(l, "to_lane_id");
-    lc.centerline = c.pts(l, "centerline");
-    lc.polygon = c.pts(l, "polygon");
-    lc.speed_limit_mps = c.opt_num(l, "speed_limit_mps");
-    s.map.lane_connectors.push_back(std::move(lc));
-  }
-  for (auto& r : arr("roadblocks")) {
-    scene::Roadblock rb;
-    rb.id = c.str(r, "id");
-    rb.lane_ids = c.ids(r, "lane_ids");
-    rb.polygon = c.pts(r, "polygon");
-    s.map.roadblocks.push_back(std::move(rb));
-  }
-  for (auto& r : arr("roadblock_connectors")) {
-    scene::RoadblockConnector rb;
-    rb.id = c.str(r, "id");
-    rb.lane_connector_ids = c.ids(r, "lane_connector_ids");
-    rb.from_roadblock_id = c.str(r, "from_roadblock_id");
-    rb.to_roadblock_id = c.str(r, "to_roadblock_id");
-    if (r.contains("intersection_id") && !r["intersection_id"].is_null()) rb.intersection_id = c.str(r, "intersection_id");
-    rb.polygon = c.pts(r, "polygon");
-    s.map.roadblock_connectors.push_back(std::move(rb));
-  }
-  for (auto& r : arr("intersections")) s.map.intersections.push_back({c.str(r, "id"), c.pts(r, "polygon")});
-  for (auto& r : arr("carparks")) s.map.carparks.push_back({c.str(r, "id"), c.pts(r, "polygon")});
-  for (auto& rb : s.map.roadblocks)
-    for (size_t i = 0; i < rb.lane_ids.size(); ++i)
-      for (auto& l : s.map.lanes)
-        if (l.id == rb.lane_ids[i]) {
-          l.roadblock_id = rb.id;
-          l.lane_index = static_cast<int>(i);
-        }
-  for (auto& rb : s.map.roadblock_connectors)
-    for (auto& id : rb.lane_connector_ids)
-      for (auto& l : s.map.lane_connectors)
-        if (l.id == id) l.roadblock_connector_id = rb.id;
+  s.map = parse_case_map(c, c.get(j, "map"));
   s.route_roadblock_ids = c.ids(j, "route_roadblock_ids");
   const json& e = c.get(j, "ego");
   scene::EgoState ego = parse_ego_state(c, e, "ego");
@@ -344,30 +380,7 @@ NavsimCase parse_navsim(const json& j, const std::string& file) {
   read_agents(c, c.get(j, "agents"), s);
   read_traffic_lights(c, j, s);
   if (j.contains("trajectory")) read_trajectory(c, j["trajectory"], s);
-  if (j.contains("previous_frame")) {
-    const json& pf = j["previous_frame"];
-    if (!pf.is_object()) c.fail("previous_frame", "must be an object");
-    auto prev = std::make_shared<scene::Scene>();
-    prev->token = sha1_hex(out.name + "/previous_frame").substr(0, 16);
-    prev->log_name = s.log_name;
-    prev->scenario = out.name + " (previous frame)";
-    prev->map = s.map;
-    prev->route_roadblock_ids = s.route_roadblock_ids;
-    // Its current state is the -0.5 s one; its own history the three before it.
-    prev->ego.assign(history.begin(), history.end());
-    prev->current_index = 3;
-    Ctx pc{file, c.where + "previous_frame."};
-    if (pf.contains("human_trajectory")) append_human_future(pc, pf["human_trajectory"], *prev);
-    if (pf.contains("agents")) {
-      read_agents(pc, pf["agents"], *prev);
-    } else {
-      prev->agent_rate_hz = 10.0;
-      prev->agent_frames = {scene::AgentFrame{}};
-    }
-    read_traffic_lights(pc, pf.contains("traffic_lights") ? pf : j, *prev);
-    read_trajectory(pc, pc.get(pf, "trajectory"), *prev);
-    s.previous_frame = prev;
-  }
+  if (j.contains("previous_frame")) s.previous_frame = parse_previous_frame(c, j, s, history, out.name, file);
   return out;
 }
 
