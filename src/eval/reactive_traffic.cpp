@@ -175,23 +175,19 @@ struct Occupant {
 
 }  // namespace
 
-TrafficFrames idm_traffic(const IdmMap& map, const TrafficFrames& gt, const States& ego, const IdmParams& prm) {
-  const int T = static_cast<int>(gt.size());
-  TrafficFrames out(T);
-  if (T == 0) return out;
-  const auto& frame0 = gt[0];
-  out[0] = frame0;  // frame 0: the unfiltered frame-0 objects
-
-  // ---- initialisation (true initial ego footprint) ----
+namespace {
+// The IDM agents of frame 0 (nuPlan's IDMAgentManager set-up): each vehicle snapped to its best
+// starting lane baseline unless the initial ego footprint or an earlier agent occupies it; the
+// vehicles off any lane and slow, or too far off their baseline, stay as logged (`parked`).
+void init_idm_agents(const IdmMap& map, const std::vector<TrafficObject>& frame0, const SimState& ego0, const IdmParams& prm,
+                     std::vector<IdmAgent>& agents, std::vector<const TrafficObject*>& parked) {
   std::vector<geos::Geom> init_occupancy;
   {
-    EgoCoords ec = ego_coords(ego[0].x, ego[0].y, ego[0].heading);
+    EgoCoords ec = ego_coords(ego0.x, ego0.y, ego0.heading);
     init_occupancy.push_back(geos::polygon({ec.c[0], ec.c[1], ec.c[2], ec.c[3]}));
   }
-  std::vector<IdmAgent> agents;
-  std::vector<const TrafficObject*> parked;  // frame-0 vehicles kept as logged when clear of agents
   double fallback_target = prm.target_velocity_mps;
-  const double ego_speed0 = std::hypot(ego[0].vx, ego[0].vy);
+  const double ego_speed0 = std::hypot(ego0.vx, ego0.vy);
   for (auto& o : frame0) {
     if (o.type != scene::AgentType::Vehicle) continue;
     const geom::Vec2 c{o.center.x, o.center.y};
@@ -237,6 +233,81 @@ TrafficFrames idm_traffic(const IdmMap& map, const TrafficFrames& gt, const Stat
     agents.push_back(std::move(a));
   }
 
+}
+
+// One IDM step of agent i: the nearest occupant its corridor meets (the ego or another agent, else
+// its path's end), nuPlan's IDM acceleration by forward Euler, and its projected footprint.
+void idm_step(std::vector<IdmAgent>& agents, size_t i, const SimState& e, const GEOSGeometry* ego_geom, double ego_speed,
+              const IdmParams& prm, double s_star_coef) {
+  IdmAgent& a = agents[i];
+  // Path to go from the clamped progress (the last two vertices at the very end).
+  std::vector<geom::Vec2> to_go;
+  if (a.progress >= a.path.end()) {
+    const size_t n = a.path.v.size();
+    to_go = {{a.path.v[n - 2].x, a.path.v[n - 2].y}, {a.path.v[n - 1].x, a.path.v[n - 1].y}};
+  } else {
+    to_go = a.path.trimmed(a.progress, a.path.end());
+  }
+  geos::Geom corridor = geos::buffer(geos::linestring(to_go).get(), a.width / 2, 2);
+  // Nearest other occupant hit by the corridor.
+  double gap_in = 0, lead_speed = 0, rear = 0;
+  double best = std::numeric_limits<double>::infinity();
+  int lead = -2;  // -2 none, -1 ego, k agent
+  auto consider = [&](int who, const GEOSGeometry* g) {
+    if (!geos::intersects(corridor.get(), g)) return;
+    const double d = geos::distance(a.occupancy.get(), g);
+    if (d < best) best = d, lead = who;
+  };
+  consider(-1, ego_geom);
+  for (size_t k = 0; k < agents.size(); ++k)
+    if (k != i && agents[k].active) consider(static_cast<int>(k), agents[k].occupancy.get());
+  const double heading = a.pose().heading;
+  if (lead != -2) {
+    gap_in = best;
+    rear = 0;
+    const double lh = lead == -1 ? e.heading : agents[lead].pose().heading;
+    const double ls = lead == -1 ? ego_speed : agents[lead].v;
+    lead_speed = ls * std::cos(principal_value(lh - heading));
+  } else {
+    gap_in = a.path.end() - a.progress;
+    lead_speed = 0;
+    rear = a.length / 2;
+  }
+  if (a.segment_limit && *a.segment_limit > 0) a.target = *a.segment_limit;
+  // nuPlan IDM, forward Euler.
+  const double v = a.v;
+  const double s_star = prm.min_gap_m + prm.headway_s * v + v * (v - lead_speed) * s_star_coef;
+  const double gap = std::max(gap_in - rear, prm.min_gap_m);
+  const double acc = prm.accel_max * (1.0 - std::pow(v / a.target, prm.exponent) - (s_star / gap) * (s_star / gap));
+  a.progress += prm.dt_s * v;
+  a.v = std::max(v + prm.dt_s * std::clamp(acc, -prm.decel_max, prm.accel_max), 0.0);
+  // Projected footprint: the path ahead for the headway, buffered, and the box.
+  geom::Pose2 np = a.pose();
+  std::vector<geom::Vec2> ahead = a.path.trimmed(a.progress - a.length / 2, a.progress + a.length / 2 + prm.headway_s * a.v);
+  geos::Geom box = box_geom(np, a.length, a.width);
+  double len = 0;
+  for (size_t k = 1; k < ahead.size(); ++k) len += std::hypot(ahead[k].x - ahead[k - 1].x, ahead[k].y - ahead[k - 1].y);
+  if (len > 1e-9) {
+    geos::Geom band = geos::buffer(geos::linestring(ahead).get(), a.width / 2, 2);
+    a.occupancy = geos::Geom(GEOSUnion_r(geos::ctx(), band.get(), box.get()));
+  } else {
+    a.occupancy = std::move(box);
+  }
+}
+}  // namespace
+
+TrafficFrames idm_traffic(const IdmMap& map, const TrafficFrames& gt, const States& ego, const IdmParams& prm) {
+  const int T = static_cast<int>(gt.size());
+  TrafficFrames out(T);
+  if (T == 0) return out;
+  const auto& frame0 = gt[0];
+  out[0] = frame0;  // frame 0: the unfiltered frame-0 objects
+
+  // ---- initialisation (true initial ego footprint) ----
+  std::vector<IdmAgent> agents;
+  std::vector<const TrafficObject*> parked;  // frame-0 vehicles kept as logged when clear of agents
+  init_idm_agents(map, frame0, ego[0], prm, agents, parked);
+
   // ---- steps ----
   const double s_star_coef = 1.0 / (2.0 * std::sqrt(prm.accel_max * prm.decel_max));
   for (int t = 1; t < T; ++t) {
@@ -249,61 +320,8 @@ TrafficFrames idm_traffic(const IdmMap& map, const TrafficFrames& gt, const Stat
       if (std::hypot(p.x - e.x, p.y - e.y) > prm.radius_m) a.active = false;
     }
     for (size_t i = 0; i < agents.size(); ++i) {
-      IdmAgent& a = agents[i];
-      if (!a.active) continue;
-      // Path to go from the clamped progress (the last two vertices at the very end).
-      std::vector<geom::Vec2> to_go;
-      if (a.progress >= a.path.end()) {
-        const size_t n = a.path.v.size();
-        to_go = {{a.path.v[n - 2].x, a.path.v[n - 2].y}, {a.path.v[n - 1].x, a.path.v[n - 1].y}};
-      } else {
-        to_go = a.path.trimmed(a.progress, a.path.end());
-      }
-      geos::Geom corridor = geos::buffer(geos::linestring(to_go).get(), a.width / 2, 2);
-      // Nearest other occupant hit by the corridor.
-      double gap_in = 0, lead_speed = 0, rear = 0;
-      double best = std::numeric_limits<double>::infinity();
-      int lead = -2;  // -2 none, -1 ego, k agent
-      auto consider = [&](int who, const GEOSGeometry* g) {
-        if (!geos::intersects(corridor.get(), g)) return;
-        const double d = geos::distance(a.occupancy.get(), g);
-        if (d < best) best = d, lead = who;
-      };
-      consider(-1, ego_geom.get());
-      for (size_t k = 0; k < agents.size(); ++k)
-        if (k != i && agents[k].active) consider(static_cast<int>(k), agents[k].occupancy.get());
-      const double heading = a.pose().heading;
-      if (lead != -2) {
-        gap_in = best;
-        rear = 0;
-        const double lh = lead == -1 ? e.heading : agents[lead].pose().heading;
-        const double ls = lead == -1 ? ego_speed : agents[lead].v;
-        lead_speed = ls * std::cos(principal_value(lh - heading));
-      } else {
-        gap_in = a.path.end() - a.progress;
-        lead_speed = 0;
-        rear = a.length / 2;
-      }
-      if (a.segment_limit && *a.segment_limit > 0) a.target = *a.segment_limit;
-      // nuPlan IDM, forward Euler.
-      const double v = a.v;
-      const double s_star = prm.min_gap_m + prm.headway_s * v + v * (v - lead_speed) * s_star_coef;
-      const double gap = std::max(gap_in - rear, prm.min_gap_m);
-      const double acc = prm.accel_max * (1.0 - std::pow(v / a.target, prm.exponent) - (s_star / gap) * (s_star / gap));
-      a.progress += prm.dt_s * v;
-      a.v = std::max(v + prm.dt_s * std::clamp(acc, -prm.decel_max, prm.accel_max), 0.0);
-      // Projected footprint: the path ahead for the headway, buffered, and the box.
-      geom::Pose2 np = a.pose();
-      std::vector<geom::Vec2> ahead = a.path.trimmed(a.progress - a.length / 2, a.progress + a.length / 2 + prm.headway_s * a.v);
-      geos::Geom box = box_geom(np, a.length, a.width);
-      double len = 0;
-      for (size_t k = 1; k < ahead.size(); ++k) len += std::hypot(ahead[k].x - ahead[k - 1].x, ahead[k].y - ahead[k - 1].y);
-      if (len > 1e-9) {
-        geos::Geom band = geos::buffer(geos::linestring(ahead).get(), a.width / 2, 2);
-        a.occupancy = geos::Geom(GEOSUnion_r(geos::ctx(), band.get(), box.get()));
-      } else {
-        a.occupancy = std::move(box);
-      }
+      if (!agents[i].active) continue;
+      idm_step(agents, i, e, ego_geom.get(), ego_speed, prm, s_star_coef);
     }
     // Output frame t.
     std::vector<geos::Geom> boxes;
