@@ -144,22 +144,13 @@ double nearest_vertex(const geom::Polyline& pl, double x, double y, size_t& idx)
 }
 }  // namespace
 
-std::vector<std::string> correct_route(const Scene& sc) {
-  Graph g(sc.map);
-  // load_route_dicts: dedupe keeping order, keep only known blocks
-  std::vector<std::string> route;
-  {
-    std::unordered_set<std::string> seen;
-    for (auto& id : sc.route_roadblock_ids)
-      if (!seen.count(id) && g.is_block(id)) {
-        seen.insert(id);
-        route.push_back(id);
-      }
-  }
-  if (route.empty()) throw Error("route has no known roadblocks");
+namespace {
+// The roadblocks and connectors whose polygons meet a 2 m box around the rear axle (in id order),
+// else the nearest of each kind.
+std::vector<std::string> current_block_candidates(const Scene& sc) {
+  std::vector<std::string> cands;
   const auto& ego = sc.current().rear_axle;
   // Current roadblock candidates within a 1 m box of the rear axle.
-  std::vector<std::string> cands;
   geos::Geom box = geos::polygon({{ego.x - 1, ego.y - 1}, {ego.x + 1, ego.y - 1}, {ego.x + 1, ego.y + 1}, {ego.x - 1, ego.y + 1}});
   auto consider = [&](const std::string& id, const geom::Ring& poly) {
     if (poly.size() < 3) return;
@@ -193,7 +184,15 @@ std::vector<std::string> correct_route(const Scene& sc) {
     nearest(rbs);
     nearest(rbcs);
   }
-  std::unordered_set<std::string> route_set(route.begin(), route.end());
+  return cands;
+}
+
+// The start block: on the route where a lane of a candidate runs within 3 m and 45 degrees of the
+// ego (the nearest such), else off the route likewise, else the candidate with the nearest lane;
+// `start_cands` the set it was chosen from.
+std::string start_block(const Graph& g, const Scene& sc, const std::vector<std::string>& cands,
+                        const std::unordered_set<std::string>& route_set, std::vector<std::string>& start_cands) {
+  const auto& ego = sc.current().rear_axle;
   std::vector<std::string> on_route, off_route, all_c;
   std::vector<double> on_d, off_d, rb_d;
   for (auto& id : cands) {
@@ -220,7 +219,6 @@ std::vector<std::string> correct_route(const Scene& sc) {
   }
   auto argmin = [](const std::vector<double>& v) { return std::min_element(v.begin(), v.end()) - v.begin(); };
   std::string start;
-  std::vector<std::string> start_cands;
   if (!on_route.empty()) {
     start = on_route[argmin(on_d)];
     start_cands = on_route;
@@ -231,7 +229,13 @@ std::vector<std::string> correct_route(const Scene& sc) {
     start = cands[argmin(rb_d)];
     start_cands = cands;
   }
-  // Fix 1: off-route start.
+  return start;
+}
+
+// Fix 1: an off-route start joins the route (a path from it to the route's first block, or the
+// route re-entered from it within its first three blocks).
+void join_start(const Graph& g, const std::string& start, const std::vector<std::string>& start_cands,
+                const std::unordered_set<std::string>& route_set, std::vector<std::string>& route) {
   if (!start.empty() && !route_set.count(start)) {
     std::vector<std::string> path;
     if (bfs_blocks(g, route.front(), start_cands, false, 15, path)) {
@@ -247,45 +251,70 @@ std::vector<std::string> correct_route(const Scene& sc) {
       }
     }
   }
-  // Fix 2: link gaps.
-  {
-    std::vector<std::pair<size_t, std::vector<std::string>>> add;
-    for (size_t i = 0; i + 1 < route.size(); ++i) {
-      auto inc = g.incoming_blocks(route[i + 1]);
-      if (std::find(inc.begin(), inc.end(), route[i]) != inc.end()) continue;
-      std::vector<std::string> path;
-      if (bfs_blocks(g, route[i], {route[i + 1]}, true, 30, path) && path.size() >= 3)
-        add.push_back({i, std::vector<std::string>(path.begin() + 1, path.end() - 1)});
-    }
-    size_t offset = 1;
-    for (auto& [i, p] : add) {
-      route.insert(route.begin() + i + offset, p.begin(), p.end());
-      offset += p.size();
-    }
+}
+
+// Fix 2: consecutive blocks that do not connect are linked by the shortest path between them.
+void link_gaps(const Graph& g, std::vector<std::string>& route) {
+  std::vector<std::pair<size_t, std::vector<std::string>>> add;
+  for (size_t i = 0; i + 1 < route.size(); ++i) {
+    auto inc = g.incoming_blocks(route[i + 1]);
+    if (std::find(inc.begin(), inc.end(), route[i]) != inc.end()) continue;
+    std::vector<std::string> path;
+    if (bfs_blocks(g, route[i], {route[i + 1]}, true, 30, path) && path.size() >= 3)
+      add.push_back({i, std::vector<std::string>(path.begin() + 1, path.end() - 1)});
   }
-  // Fix 3: cut loops at the first roadblock connector overlapping an earlier one by > 1 m^2.
-  {
-    std::vector<geos::Geom> seen;
-    for (size_t i = 0; i < route.size(); ++i) {
-      if (!sc.map.find_roadblock_connector(route[i])) continue;
-      const auto* poly = g.block_polygon(route[i]);
-      if (!poly || poly->size() < 3) continue;
-      geos::Geom p = geos::polygon(*poly);
-      bool loop = false;
-      for (auto& s : seen) {
-        geos::Geom in = geos::intersection(p.get(), s.get());
-        if (in && geos::area(in.get()) > 1.0) {
-          loop = true;
-          break;
-        }
-      }
-      if (loop) {
-        route.resize(i);
+  size_t offset = 1;
+  for (auto& [i, p] : add) {
+    route.insert(route.begin() + i + offset, p.begin(), p.end());
+    offset += p.size();
+  }
+}
+
+// Fix 3: cut loops at the first roadblock connector overlapping an earlier one by > 1 m^2.
+void cut_loops(const Graph& g, const Scene& sc, std::vector<std::string>& route) {
+  std::vector<geos::Geom> seen;
+  for (size_t i = 0; i < route.size(); ++i) {
+    if (!sc.map.find_roadblock_connector(route[i])) continue;
+    const auto* poly = g.block_polygon(route[i]);
+    if (!poly || poly->size() < 3) continue;
+    geos::Geom p = geos::polygon(*poly);
+    bool loop = false;
+    for (auto& s : seen) {
+      geos::Geom in = geos::intersection(p.get(), s.get());
+      if (in && geos::area(in.get()) > 1.0) {
+        loop = true;
         break;
       }
-      seen.push_back(std::move(p));
     }
+    if (loop) {
+      route.resize(i);
+      break;
+    }
+    seen.push_back(std::move(p));
   }
+}
+}  // namespace
+
+std::vector<std::string> correct_route(const Scene& sc) {
+  Graph g(sc.map);
+  // load_route_dicts: dedupe keeping order, keep only known blocks
+  std::vector<std::string> route;
+  {
+    std::unordered_set<std::string> seen;
+    for (auto& id : sc.route_roadblock_ids)
+      if (!seen.count(id) && g.is_block(id)) {
+        seen.insert(id);
+        route.push_back(id);
+      }
+  }
+  if (route.empty()) throw Error("route has no known roadblocks");
+  const std::vector<std::string> cands = current_block_candidates(sc);
+  const std::unordered_set<std::string> route_set(route.begin(), route.end());
+  std::vector<std::string> start_cands;
+  const std::string start = start_block(g, sc, cands, route_set, start_cands);
+  join_start(g, start, start_cands, route_set, route);
+  link_gaps(g, route);
+  cut_loops(g, sc, route);
   std::vector<std::string> out;
   std::unordered_set<std::string> seen;
   for (auto& id : route)
