@@ -469,11 +469,16 @@ std::vector<scene::Camera> make_camera_rig(int width, int height) {
   return out;
 }
 
-void render_cameras(scene::Scene& s, const Net& net, const std::string& weather, uint64_t seed) {
-  Ctx cx;
-  cx.w = make_weather(weather);
-  const Pose2 ego = s.current().rear_axle;
-  const double R = 170;
+namespace {
+geom::OrientedBox local_box(const Pose2& ego, const geom::OrientedBox& b) {
+  geom::OrientedBox o = b;
+  o.center = geom::to_local(ego, b.center);
+  return o;
+}
+
+// The ground within R of the ego, in its frame: a base square, roads, intersections, connectors,
+// car parks, kerb faces, raised walkways, crosswalk stripes and lane markings (dashes every 9 m).
+std::vector<std::pair<std::vector<V3>, Rgb>> ground_faces(const scene::Scene& s, const Net& net, const Ctx& cx, const Pose2& ego, double R) {
   const auto& m = s.map;
   std::vector<std::pair<std::vector<V3>, Rgb>> ground;
   // Base ground (a big square under everything).
@@ -532,15 +537,13 @@ void render_cameras(scene::Scene& s, const Net& net, const std::string& weather,
       }
     }
   }
-  // Solid objects.
-  std::vector<Obj> objs;
-  auto local_box = [&](const geom::OrientedBox& b) {
-    geom::OrientedBox o = b;
-    o.center = geom::to_local(ego, b.center);
-    return o;
-  };
+  return ground;
+}
+
+// The network's solids (buildings with their windows, lit at night; walls; lamps) within R.
+void add_solids(std::vector<Obj>& objs, const Net& net, const Ctx& cx, const Pose2& ego, double R) {
   for (auto& so : net.solids) {
-    geom::OrientedBox b = local_box(so.box);
+    geom::OrientedBox b = local_box(ego, so.box);
     if (std::hypot(b.center.x, b.center.y) > R) continue;
     Obj o;
     o.centre = {b.center.x, b.center.y, (so.z0 + so.z1) / 2};
@@ -566,7 +569,10 @@ void render_cameras(scene::Scene& s, const Net& net, const std::string& weather,
     }
     objs.push_back(std::move(o));
   }
-  // Traffic-light heads with their state at the current frame.
+}
+
+// Traffic-light heads within R, red or green as the current frame's lights.
+void add_signals(std::vector<Obj>& objs, const scene::Scene& s, const Net& net, const Ctx& cx, const Pose2& ego, double R) {
   std::map<std::string, bool> red;
   if (!s.traffic_lights.empty()) {
     const auto& tl = s.traffic_lights[std::min((size_t)s.current_index, s.traffic_lights.size() - 1)];
@@ -588,7 +594,12 @@ void render_cameras(scene::Scene& s, const Net& net, const std::string& weather,
     o.faces.push_back(side_quad(b, 0, -0.6, 0.6, sg.z - 0.45, sg.z - 0.2, is_red ? dim_g : Rgb{40, 255, 120}, !is_red, cx));
     objs.push_back(std::move(o));
   }
-  // Agents at the current frame; brake lights from the speed change over the last frame.
+}
+
+// The current frame's agents within R; brake lights from the speed change over the last frame
+// (and on some standing vehicles), never in a car park.
+void add_agents(std::vector<Obj>& objs, const scene::Scene& s, const Ctx& cx, const Pose2& ego, double R) {
+  const auto& m = s.map;
   const scene::AgentFrame* now = s.agents_at(0.0);
   const scene::AgentFrame* prev = s.agents_at(-0.5);
   std::map<std::string, double> prev_speed;
@@ -596,7 +607,7 @@ void render_cameras(scene::Scene& s, const Net& net, const std::string& weather,
     for (auto& a : prev->agents) prev_speed[a.token] = std::hypot(a.vx, a.vy);
   if (now)
     for (auto& a : now->agents) {
-      geom::OrientedBox b = local_box(a.box);
+      geom::OrientedBox b = local_box(ego, a.box);
       if (std::hypot(b.center.x, b.center.y) > R) continue;
       const double sp = std::hypot(a.vx, a.vy);
       auto it = prev_speed.find(a.token);
@@ -608,6 +619,19 @@ void render_cameras(scene::Scene& s, const Net& net, const std::string& weather,
                                         it->second < 0.2 && (hash_str(a.token) % 3 != 0)));
       objs.push_back(make_agent(a, b, braking, cx));
     }
+}
+}  // namespace
+
+void render_cameras(scene::Scene& s, const Net& net, const std::string& weather, uint64_t seed) {
+  Ctx cx;
+  cx.w = make_weather(weather);
+  const Pose2 ego = s.current().rear_axle;
+  const double R = 170;
+  const auto ground = ground_faces(s, net, cx, ego, R);
+  std::vector<Obj> objs;
+  add_solids(objs, net, cx, ego, R);
+  add_signals(objs, s, net, cx, ego, R);
+  add_agents(objs, s, cx, ego, R);
   for (size_t i = 0; i < s.cameras.size(); ++i) {
     scene::Camera& cam = s.cameras[i];
     Cam c = cam_of(cam);
