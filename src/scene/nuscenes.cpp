@@ -295,11 +295,10 @@ NuscenesSource::NuscenesSource(std::string root, std::string version, const Nusc
   open(&tables);
 }
 
-void NuscenesSource::open(const NuscenesTableBytes* tables) {
-  auto t0 = std::chrono::steady_clock::now();
-  NuscTables& T = *t_;
-  T.dir = root_ + "/" + version_;
-  T.mem = tables;
+namespace {
+// sensor, calibrated_sensor, the keyframe sample_data of the six cameras and LIDAR_TOP, and the
+// ego poses they use; each reference checked.
+void read_sensor_tables(NuscTables& T) {
   T.read("sensor", [&](json& r) { T.sensor_channel[S(r, "token")] = S(r, "channel"); });
   T.read("calibrated_sensor", [&](json& r) {
     NuscTables::CsRec c;
@@ -341,6 +340,11 @@ void NuscenesSource::open(const NuscenesTableBytes* tables) {
     std::string tok = S(r, "token");
     if (poses.count(tok)) T.ego[tok] = rigid_from_qt(V(r, "rotation", 4), V(r, "translation", 3));
   });
+}
+
+// log, category, instance, visibility, scene, sample (prev / next checked) and the devkit's
+// reverse index sample.data.
+void read_scene_tables(NuscTables& T) {
   T.read("log", [&](json& r) { T.logs[S(r, "token")] = {S(r, "logfile"), S(r, "location"), r.value("vehicle", "")}; });
   T.read("category", [&](json& r) { T.category_name[S(r, "token")] = S(r, "name"); });
   T.read("instance", [&](json& r) {
@@ -399,6 +403,10 @@ void NuscenesSource::open(const NuscenesTableBytes* tables) {
     if (!T.ego.count(d.ego_pose_token)) T.dangling("sample_data", d.token, "ego_pose_token", d.ego_pose_token, "ego_pose");
     T.samples[it->second].data[d.channel] = (int)i;
   }
+}
+
+// sample_annotation with its references, prev / next checked, listed under its sample.
+void read_annotations(NuscTables& T) {
   T.read("sample_annotation", [&](json& r) {
     NuscTables::AnnRec a;
     a.token = S(r, "token");
@@ -431,6 +439,11 @@ void NuscenesSource::open(const NuscenesTableBytes* tables) {
     if (!a.next.empty() && !T.ann_idx.count(a.next)) T.dangling("sample_annotation", a.token, "next", a.next, "sample_annotation");
     T.samples[a.sample].anns.push_back((int)i);
   }
+}
+
+// Each scene's keyframes (first_sample_token, then sample.next inside the scene), each with its
+// seven keyframe records; every sample must be on its scene's chain.
+void link_scene_chains(NuscTables& T) {
   // Keyframes of each scene: first_sample_token, then sample.next inside the scene.
   std::vector<char> on_chain(T.samples.size(), 0);
   for (auto& sc : T.scenes) {
@@ -456,6 +469,18 @@ void NuscenesSource::open(const NuscenesTableBytes* tables) {
     if (!on_chain[k])
       throw FileError(T.table("sample"), "record " + T.samples[k].token + ": not on the sample.next chain of its scene " +
                                              T.scenes[T.samples[k].scene].name + " (from first_sample_token)");
+}
+}  // namespace
+
+void NuscenesSource::open(const NuscenesTableBytes* tables) {
+  auto t0 = std::chrono::steady_clock::now();
+  NuscTables& T = *t_;
+  T.dir = root_ + "/" + version_;
+  T.mem = tables;
+  read_sensor_tables(T);
+  read_scene_tables(T);
+  read_annotations(T);
+  link_scene_chains(T);
   open_seconds_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
