@@ -596,6 +596,82 @@ const NuscenesSource::CanData& NuscenesSource::can_of(const std::string& scene_n
   return *d;
 }
 
+namespace {
+// The six cameras of keyframe `cur`: intrinsics, camera -> ego at the lidar time (`ego_lidar_inv`
+// is that ego pose inverted), the image path inside the nuScenes root (symlinks included: a
+// filename of ../../etc/hostname is refused) and, with_images, the checked image.
+std::vector<Camera> nusc_cameras(const NuscTables& T, const std::string& root, const NuscTables::SampleRec& cur,
+                                 const Rigid3& ego_lidar_inv, bool with_images, const std::string& token) {
+  std::vector<Camera> cams;
+  for (const char* ch : kCams) {
+    const auto& d = T.sd[cur.data.at(ch)];
+    const auto& c = T.cs.at(d.cs_token);
+    if (c.K.size() != 9) throw FileError(T.table("calibrated_sensor"), "record " + d.cs_token + ": " + ch + " has no camera_intrinsic");
+    Camera cam;
+    cam.name = ch;
+    cam.width = d.width, cam.height = d.height;
+    cam.fx = c.K[0], cam.fy = c.K[4], cam.cx = c.K[2], cam.cy = c.K[5];
+    const Rigid3 X = c.T.then(T.ego.at(d.ego_pose_token)).then(ego_lidar_inv);
+    std::copy(X.rotation, X.rotation + 9, cam.rotation);
+    std::copy(X.translation, X.translation + 3, cam.translation);
+    // Inside the nuScenes root, symlinks included: a filename of ../../etc/hostname is refused.
+    cam.image_path = resolve_under(root, d.filename, T.table("sample_data"), "record " + d.token + ": filename");
+    if (with_images) {
+      if (!file_exists(cam.image_path))
+        throw FileError(cam.image_path, "missing image of " + std::string(ch) + " for sample " + token + " (sample_data " + d.token + ")");
+      RgbImage img = read_image_rgb(cam.image_path);
+      if (cam.width == 0 && cam.height == 0) cam.width = img.width, cam.height = img.height;
+      if (img.width != cam.width || img.height != cam.height)
+        throw FileError(cam.image_path, "image is " + std::to_string(img.width) + "x" + std::to_string(img.height) +
+                                            ", sample_data " + d.token + " says " + std::to_string(cam.width) + "x" +
+                                            std::to_string(cam.height));
+      cam.image_rgb = std::move(img.rgb);
+    }
+    cams.push_back(std::move(cam));
+  }
+
+  return cams;
+}
+
+// The annotations of the keyframes t = -2 ... +6 s around keyframe i of scene `sc` (n keyframes),
+// with the devkit's box velocities (0 where it gives NaN).
+std::vector<AgentFrame> nusc_agent_frames(const NuscTables& T, const NuscTables::SceneRec& sc, int i, int n) {
+  std::vector<AgentFrame> frames;
+  auto velocity = [&](const NuscTables::AnnRec& a, double& vx, double& vy) {
+    vx = vy = 0;  // the devkit's NaN
+    const bool hp = !a.prev.empty(), hn = !a.next.empty();
+    if (!hp && !hn) return;
+    const auto& first = hp ? T.anns[T.ann_idx.at(a.prev)] : a;
+    const auto& last = hn ? T.anns[T.ann_idx.at(a.next)] : a;
+    const double dt = 1e-6 * (T.samples[last.sample].timestamp - T.samples[first.sample].timestamp);
+    const double max_dt = (hp && hn) ? 3.0 : 1.5;
+    if (dt > max_dt || dt == 0) return;
+    vx = (last.t[0] - first.t[0]) / dt, vy = (last.t[1] - first.t[1]) / dt;
+  };
+  for (int k = std::max(0, i - kAgentPast); k <= std::min(n - 1, i + kMetricSteps); ++k) {
+    AgentFrame f;
+    f.t_s = 0.5 * (k - i);
+    for (int ai : T.samples[sc.samples[k]].anns) {
+      const auto& a = T.anns[ai];
+      Agent g;
+      g.token = a.instance_token;
+      g.category = T.category_name.at(T.instance_category.at(a.instance_token));
+      g.type = nuscenes_agent_type(g.category);
+      double R[9];
+      quaternion_to_matrix(a.q, R);
+      g.box.center = {a.t[0], a.t[1], std::atan2(R[3], R[0])};
+      g.box.width = a.size[0], g.box.length = a.size[1], g.height = a.size[2];
+      g.z = a.t[2];
+      velocity(a, g.vx, g.vy);
+      g.num_lidar_pts = a.lidar, g.num_radar_pts = a.radar, g.visibility = a.visibility;
+      f.agents.push_back(std::move(g));
+    }
+    frames.push_back(std::move(f));
+  }
+  return frames;
+}
+}  // namespace
+
 // ---- one keyframe -> Scene -----------------------------------------------------------------
 Scene NuscenesSource::load(const std::string& token, bool with_images) const {
   const NuscTables& T = *t_;
@@ -700,66 +776,8 @@ Scene NuscenesSource::load(const std::string& token, bool with_images) const {
   out.command = nuscenes_command(out.lidar_future);
 
   // Cameras: camera -> ego at the lidar time.
-  const Rigid3 ego_lidar_inv = ego_of(lsd).inverse();
-  for (const char* ch : kCams) {
-    const auto& d = sd_of(cur, ch);
-    const auto& c = T.cs.at(d.cs_token);
-    if (c.K.size() != 9) throw FileError(T.table("calibrated_sensor"), "record " + d.cs_token + ": " + ch + " has no camera_intrinsic");
-    Camera cam;
-    cam.name = ch;
-    cam.width = d.width, cam.height = d.height;
-    cam.fx = c.K[0], cam.fy = c.K[4], cam.cx = c.K[2], cam.cy = c.K[5];
-    const Rigid3 X = c.T.then(ego_of(d)).then(ego_lidar_inv);
-    std::copy(X.rotation, X.rotation + 9, cam.rotation);
-    std::copy(X.translation, X.translation + 3, cam.translation);
-    // Inside the nuScenes root, symlinks included: a filename of ../../etc/hostname is refused.
-    cam.image_path = resolve_under(root_, d.filename, T.table("sample_data"), "record " + d.token + ": filename");
-    if (with_images) {
-      if (!file_exists(cam.image_path))
-        throw FileError(cam.image_path, "missing image of " + std::string(ch) + " for sample " + token + " (sample_data " + d.token + ")");
-      RgbImage img = read_image_rgb(cam.image_path);
-      if (cam.width == 0 && cam.height == 0) cam.width = img.width, cam.height = img.height;
-      if (img.width != cam.width || img.height != cam.height)
-        throw FileError(cam.image_path, "image is " + std::to_string(img.width) + "x" + std::to_string(img.height) +
-                                            ", sample_data " + d.token + " says " + std::to_string(cam.width) + "x" +
-                                            std::to_string(cam.height));
-      cam.image_rgb = std::move(img.rgb);
-    }
-    out.cameras.push_back(std::move(cam));
-  }
-
-  // Annotations of keyframes t = -2 ... +6.
-  auto velocity = [&](const NuscTables::AnnRec& a, double& vx, double& vy) {
-    vx = vy = 0;  // the devkit's NaN
-    const bool hp = !a.prev.empty(), hn = !a.next.empty();
-    if (!hp && !hn) return;
-    const auto& first = hp ? T.anns[T.ann_idx.at(a.prev)] : a;
-    const auto& last = hn ? T.anns[T.ann_idx.at(a.next)] : a;
-    const double dt = 1e-6 * (T.samples[last.sample].timestamp - T.samples[first.sample].timestamp);
-    const double max_dt = (hp && hn) ? 3.0 : 1.5;
-    if (dt > max_dt || dt == 0) return;
-    vx = (last.t[0] - first.t[0]) / dt, vy = (last.t[1] - first.t[1]) / dt;
-  };
-  for (int k = std::max(0, i - kAgentPast); k <= std::min(n - 1, i + kMetricSteps); ++k) {
-    AgentFrame f;
-    f.t_s = 0.5 * (k - i);
-    for (int ai : sample_at(k).anns) {
-      const auto& a = T.anns[ai];
-      Agent g;
-      g.token = a.instance_token;
-      g.category = T.category_name.at(T.instance_category.at(a.instance_token));
-      g.type = nuscenes_agent_type(g.category);
-      double R[9];
-      quaternion_to_matrix(a.q, R);
-      g.box.center = {a.t[0], a.t[1], std::atan2(R[3], R[0])};
-      g.box.width = a.size[0], g.box.length = a.size[1], g.height = a.size[2];
-      g.z = a.t[2];
-      velocity(a, g.vx, g.vy);
-      g.num_lidar_pts = a.lidar, g.num_radar_pts = a.radar, g.visibility = a.visibility;
-      f.agents.push_back(std::move(g));
-    }
-    out.agent_frames.push_back(std::move(f));
-  }
+  out.cameras = nusc_cameras(T, root_, cur, ego_of(lsd).inverse(), with_images, token);
+  out.agent_frames = nusc_agent_frames(T, sc, i, n);
   return out;
 }
 
