@@ -673,6 +673,52 @@ std::vector<AgentFrame> nusc_agent_frames(const NuscTables& T, const NuscTables:
 }  // namespace
 
 // ---- one keyframe -> Scene -----------------------------------------------------------------
+namespace {
+// The ego states of keyframe i's scene window into `out` (history, current, future; padded past
+// the scene's end with the last state, future_mask saying which are real): velocity and
+// acceleration from the CAN bus (`can_at`, when the scene has it), else velocity by central
+// differences of the keyframe poses.
+void nusc_ego_states(const NuscTables& T, const NuscTables::SceneRec& sc, int i, int n,
+                     const std::function<void(int64_t, std::array<double, 10>&)>& can_at, Scene& out) {
+  const int h0 = std::max(0, i - kHistory);
+  std::vector<Rigid3> ego3;
+  std::vector<int64_t> times;
+  for (int k = h0; k < std::min(n, i + kFuture + 1); ++k) {
+    const auto& s = T.samples[sc.samples[k]];
+    ego3.push_back(T.ego.at(T.sd[s.data.at("LIDAR_TOP")].ego_pose_token));
+    times.push_back(s.timestamp);
+  }
+  const int real = (int)ego3.size();
+  out.current_index = i - h0;
+  for (int k = 0; k < real; ++k) {
+    EgoState e;
+    const Rigid3& E = ego3[k];
+    e.rear_axle = {E.translation[0], E.translation[1], yaw_of(E)};
+    e.time_us = times[k];
+    if (can_at) {
+      std::array<double, 10> v{};
+      can_at(times[k], v);
+      e.ax = v[0], e.ay = v[1], e.vx = v[6], e.vy = v[7];
+    } else if (real > 1) {
+      const int a = std::max(0, k - 1), b = std::min(real - 1, k + 1);
+      const double dt = (times[b] - times[a]) * 1e-6;
+      if (dt > 0) {
+        const double gx = (ego3[b].translation[0] - ego3[a].translation[0]) / dt;
+        const double gy = (ego3[b].translation[1] - ego3[a].translation[1]) / dt;
+        const double c = std::cos(e.rear_axle.heading), sn = std::sin(e.rear_axle.heading);
+        e.vx = c * gx + sn * gy, e.vy = -sn * gx + c * gy;
+      }
+    }
+    out.ego.push_back(e);
+  }
+  const int fut_real = real - out.current_index - 1;
+  for (int k = 0; k < kFuture; ++k) {
+    out.future_mask.push_back(k < fut_real ? 1 : 0);
+    if (k >= fut_real) out.ego.push_back(out.ego.back());
+  }
+}
+}  // namespace
+
 Scene NuscenesSource::load(const std::string& token, bool with_images) const {
   const NuscTables& T = *t_;
   auto sit = T.sample_idx.find(token);
@@ -717,42 +763,7 @@ Scene NuscenesSource::load(const std::string& token, bool with_images) const {
   };
 
   // Ego frames: history, current, future (padded past the scene end).
-  const int h0 = std::max(0, i - kHistory);
-  std::vector<Rigid3> ego3;
-  std::vector<int64_t> times;
-  for (int k = h0; k < std::min(n, i + kFuture + 1); ++k) {
-    const auto& s = sample_at(k);
-    ego3.push_back(ego_of(sd_of(s, "LIDAR_TOP")));
-    times.push_back(s.timestamp);
-  }
-  const int real = (int)ego3.size();
-  out.current_index = i - h0;
-  for (int k = 0; k < real; ++k) {
-    EgoState e;
-    const Rigid3& E = ego3[k];
-    e.rear_axle = {E.translation[0], E.translation[1], yaw_of(E)};
-    e.time_us = times[k];
-    if (can.present) {
-      std::array<double, 10> v{};
-      can_at(times[k], v);
-      e.ax = v[0], e.ay = v[1], e.vx = v[6], e.vy = v[7];
-    } else if (real > 1) {
-      const int a = std::max(0, k - 1), b = std::min(real - 1, k + 1);
-      const double dt = (times[b] - times[a]) * 1e-6;
-      if (dt > 0) {
-        const double gx = (ego3[b].translation[0] - ego3[a].translation[0]) / dt;
-        const double gy = (ego3[b].translation[1] - ego3[a].translation[1]) / dt;
-        const double c = std::cos(e.rear_axle.heading), sn = std::sin(e.rear_axle.heading);
-        e.vx = c * gx + sn * gy, e.vy = -sn * gx + c * gy;
-      }
-    }
-    out.ego.push_back(e);
-  }
-  const int fut_real = real - out.current_index - 1;
-  for (int k = 0; k < kFuture; ++k) {
-    out.future_mask.push_back(k < fut_real ? 1 : 0);
-    if (k >= fut_real) out.ego.push_back(out.ego.back());
-  }
+  nusc_ego_states(T, sc, i, n, can.present ? std::function<void(int64_t, std::array<double, 10>&)>(can_at) : nullptr, out);
   if (can.present) {
     can_at(cur.timestamp, out.can_status);
     out.has_can = true;
