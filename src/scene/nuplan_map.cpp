@@ -563,25 +563,10 @@ struct NuplanMap::Impl {
     out.finish();
   }
 
-  void read(Reader& rd) {
-    crs = rd.crs();
-    // Boundaries and baseline paths are only looked up by id.
-    std::unordered_map<int64_t, geom::Polyline> boundaries, lane_paths, connector_paths;
-    {
-      auto l = rd.read("boundaries", {});
-      for (auto& r : l.rows) boundaries.emplace(r.fid, line_of(rd, l, r));
-    }
-    {
-      auto l = rd.read("baseline_paths", {"lane_fid", "lane_connector_fid"});
-      for (auto& r : l.rows) {
-        Cols c{rd, l, r};
-        const auto lane = c.opt_int("lane_fid"), conn = c.opt_int("lane_connector_fid");
-        if (!lane && !conn) c.fail("lane_fid", "and lane_connector_fid are both NULL");
-        auto& dst = lane ? lane_paths : connector_paths;
-        if (!dst.emplace(lane ? *lane : *conn, line_of(rd, l, r)).second)
-          c.fail(lane ? "lane_fid" : "lane_connector_fid", "names a lane (connector) that has another baseline path");
-      }
-    }
+  using PathMap = std::unordered_map<int64_t, geom::Polyline>;
+
+  // lanes_polygons: each lane with its roadblock, index, speed limit, boundaries and baseline path.
+  void read_lanes(Reader& rd, const PathMap& boundaries, const PathMap& lane_paths) {
     auto boundary = [&](const Cols& c, const std::string& col) -> geom::Polyline {
       const auto id = c.opt_int(col);
       if (!id) return {};
@@ -589,99 +574,92 @@ struct NuplanMap::Impl {
       if (it == boundaries.end()) c.fail(col, std::to_string(*id) + " is not in layer boundaries");
       return it->second;
     };
-    {
-      auto l = rd.read("lanes_polygons", {"lane_group_fid", "lane_index", "left_boundary_fid", "right_boundary_fid",
-                                          "speed_limit_mps"});
-      for (auto& r : l.rows) {
-        Cols c{rd, l, r};
-        Lane lane;
-        lane.id = sid(r.fid);
-        lane.roadblock_id = sid(c.req_int("lane_group_fid"));
-        lane.lane_index = int(c.req_int("lane_index"));
-        lane.speed_limit_mps = c.opt_real("speed_limit_mps");
-        lane.left_boundary = boundary(c, "left_boundary_fid");
-        lane.right_boundary = boundary(c, "right_boundary_fid");
-        lane.polygon = ring_of(rd, l, r);
-        auto it = lane_paths.find(r.fid);
-        if (it == lane_paths.end()) rd.fail("layer baseline_paths: no row with lane_fid " + lane.id);
-        lane.centerline = it->second;
-        lanes.items.push_back(std::move(lane));
-        lanes.shapes.push_back(shape_of(rd, l, r));
-      }
+    auto l = rd.read("lanes_polygons", {"lane_group_fid", "lane_index", "left_boundary_fid", "right_boundary_fid",
+                                        "speed_limit_mps"});
+    for (auto& r : l.rows) {
+      Cols c{rd, l, r};
+      Lane lane;
+      lane.id = sid(r.fid);
+      lane.roadblock_id = sid(c.req_int("lane_group_fid"));
+      lane.lane_index = int(c.req_int("lane_index"));
+      lane.speed_limit_mps = c.opt_real("speed_limit_mps");
+      lane.left_boundary = boundary(c, "left_boundary_fid");
+      lane.right_boundary = boundary(c, "right_boundary_fid");
+      lane.polygon = ring_of(rd, l, r);
+      auto it = lane_paths.find(r.fid);
+      if (it == lane_paths.end()) rd.fail("layer baseline_paths: no row with lane_fid " + lane.id);
+      lane.centerline = it->second;
+      lanes.items.push_back(std::move(lane));
+      lanes.shapes.push_back(shape_of(rd, l, r));
     }
-    {
-      struct Poly {
-        geom::Ring ring;
-        std::optional<int64_t> left, right;
-      };
-      std::unordered_map<int64_t, Poly> polys;
-      auto l = rd.read("gen_lane_connectors_scaled_width_polygons",
-                       {"lane_connector_fid", "left_boundary_fid", "right_boundary_fid"});
-      for (auto& r : l.rows) {
-        Cols c{rd, l, r};
-        const int64_t id = c.req_int("lane_connector_fid");
-        Poly p{ring_of(rd, l, r), c.opt_int("left_boundary_fid"), c.opt_int("right_boundary_fid")};
-        for (auto& b : {p.left, p.right})
-          if (b && !boundaries.count(*b)) c.fail(b == p.left ? "left_boundary_fid" : "right_boundary_fid",
-                                                 std::to_string(*b) + " is not in layer boundaries");
-        if (!polys.emplace(id, std::move(p)).second) c.fail("lane_connector_fid", "repeats " + std::to_string(id));
-      }
-      auto lc = rd.read("lane_connectors",
-                        {"entry_lane_fid", "exit_lane_fid", "lane_group_connector_fid", "speed_limit_mps"});
-      for (auto& r : lc.rows) {
-        Cols c{rd, lc, r};
-        LaneConnector k;
-        k.id = sid(r.fid);
-        k.roadblock_connector_id = sid(c.req_int("lane_group_connector_fid"));
-        k.from_lane_id = sid(c.req_int("exit_lane_fid"));
-        k.to_lane_id = sid(c.req_int("entry_lane_fid"));
-        k.speed_limit_mps = c.opt_real("speed_limit_mps");
-        auto pit = polys.find(r.fid);
-        if (pit == polys.end())
-          rd.fail("layer gen_lane_connectors_scaled_width_polygons: no row with lane_connector_fid " + k.id);
-        k.polygon = pit->second.ring;
-        if (pit->second.left) k.left_boundary = boundaries.at(*pit->second.left);
-        if (pit->second.right) k.right_boundary = boundaries.at(*pit->second.right);
-        auto bit = connector_paths.find(r.fid);
-        if (bit == connector_paths.end()) rd.fail("layer baseline_paths: no row with lane_connector_fid " + k.id);
-        k.centerline = bit->second;
-        k.turn = turn_of(k.centerline);
-        connectors.items.push_back(std::move(k));
-        connectors.shapes.push_back(shape_of(rd, lc, r));
-      }
-    }
-    {
-      auto l = rd.read("lane_groups_polygons", {});
-      for (auto& r : l.rows) {
-        roadblocks.items.push_back({sid(r.fid), {}, ring_of(rd, l, r)});
-        roadblocks.shapes.push_back(shape_of(rd, l, r));
-      }
-    }
-    {
-      auto l = rd.read("lane_group_connectors", {"from_lane_group_fid", "to_lane_group_fid", "intersection_fid"});
-      for (auto& r : l.rows) {
-        Cols c{rd, l, r};
-        RoadblockConnector k;
-        k.id = sid(r.fid);
-        k.from_roadblock_id = sid(c.req_int("from_lane_group_fid"));
-        k.to_roadblock_id = sid(c.req_int("to_lane_group_fid"));
-        if (auto i = c.opt_int("intersection_fid")) k.intersection_id = sid(*i);
-        k.polygon = ring_of(rd, l, r);
-        rb_connectors.items.push_back(std::move(k));
-        rb_connectors.shapes.push_back(shape_of(rd, l, r));
-      }
-    }
-    read_area(rd, "intersections", intersections);
-    read_area(rd, "walkways", walkways);
-    read_area(rd, "crosswalks", crosswalks);
-    read_area(rd, "carpark_areas", carparks);
-    read_area(rd, "stop_polygons", stop_polygons);
-    lanes.finish();
-    connectors.finish();
-    roadblocks.finish();
-    rb_connectors.finish();
+  }
 
-    // Children, left to right (lane_index, then fid) / in fid order.
+  // lane_connectors with their scaled-width polygons, boundaries and baseline paths.
+  void read_lane_connectors(Reader& rd, const PathMap& boundaries, const PathMap& connector_paths) {
+    struct Poly {
+      geom::Ring ring;
+      std::optional<int64_t> left, right;
+    };
+    std::unordered_map<int64_t, Poly> polys;
+    auto l = rd.read("gen_lane_connectors_scaled_width_polygons",
+                     {"lane_connector_fid", "left_boundary_fid", "right_boundary_fid"});
+    for (auto& r : l.rows) {
+      Cols c{rd, l, r};
+      const int64_t id = c.req_int("lane_connector_fid");
+      Poly p{ring_of(rd, l, r), c.opt_int("left_boundary_fid"), c.opt_int("right_boundary_fid")};
+      for (auto& b : {p.left, p.right})
+        if (b && !boundaries.count(*b)) c.fail(b == p.left ? "left_boundary_fid" : "right_boundary_fid",
+                                               std::to_string(*b) + " is not in layer boundaries");
+      if (!polys.emplace(id, std::move(p)).second) c.fail("lane_connector_fid", "repeats " + std::to_string(id));
+    }
+    auto lc = rd.read("lane_connectors",
+                      {"entry_lane_fid", "exit_lane_fid", "lane_group_connector_fid", "speed_limit_mps"});
+    for (auto& r : lc.rows) {
+      Cols c{rd, lc, r};
+      LaneConnector k;
+      k.id = sid(r.fid);
+      k.roadblock_connector_id = sid(c.req_int("lane_group_connector_fid"));
+      k.from_lane_id = sid(c.req_int("exit_lane_fid"));
+      k.to_lane_id = sid(c.req_int("entry_lane_fid"));
+      k.speed_limit_mps = c.opt_real("speed_limit_mps");
+      auto pit = polys.find(r.fid);
+      if (pit == polys.end())
+        rd.fail("layer gen_lane_connectors_scaled_width_polygons: no row with lane_connector_fid " + k.id);
+      k.polygon = pit->second.ring;
+      if (pit->second.left) k.left_boundary = boundaries.at(*pit->second.left);
+      if (pit->second.right) k.right_boundary = boundaries.at(*pit->second.right);
+      auto bit = connector_paths.find(r.fid);
+      if (bit == connector_paths.end()) rd.fail("layer baseline_paths: no row with lane_connector_fid " + k.id);
+      k.centerline = bit->second;
+      k.turn = turn_of(k.centerline);
+      connectors.items.push_back(std::move(k));
+      connectors.shapes.push_back(shape_of(rd, lc, r));
+    }
+  }
+
+  // lane_groups_polygons (roadblocks) and lane_group_connectors (roadblock connectors).
+  void read_roadblocks(Reader& rd) {
+    auto g = rd.read("lane_groups_polygons", {});
+    for (auto& r : g.rows) {
+      roadblocks.items.push_back({sid(r.fid), {}, ring_of(rd, g, r)});
+      roadblocks.shapes.push_back(shape_of(rd, g, r));
+    }
+    auto l = rd.read("lane_group_connectors", {"from_lane_group_fid", "to_lane_group_fid", "intersection_fid"});
+    for (auto& r : l.rows) {
+      Cols c{rd, l, r};
+      RoadblockConnector k;
+      k.id = sid(r.fid);
+      k.from_roadblock_id = sid(c.req_int("from_lane_group_fid"));
+      k.to_roadblock_id = sid(c.req_int("to_lane_group_fid"));
+      if (auto i = c.opt_int("intersection_fid")) k.intersection_id = sid(*i);
+      k.polygon = ring_of(rd, l, r);
+      rb_connectors.items.push_back(std::move(k));
+      rb_connectors.shapes.push_back(shape_of(rd, l, r));
+    }
+  }
+
+  // Children, left to right (lane_index, then fid) / in fid order.
+  void link_children(Reader& rd) {
     std::vector<const Lane*> by_block;
     for (auto& l : lanes.items) by_block.push_back(&l);
     std::stable_sort(by_block.begin(), by_block.end(), [](const Lane* a, const Lane* b) {
@@ -701,6 +679,41 @@ struct NuplanMap::Impl {
                 " is not in layer lane_group_connectors");
       rb_connectors.items[it->second].lane_connector_ids.push_back(k.id);
     }
+  }
+
+  void read(Reader& rd) {
+    crs = rd.crs();
+    // Boundaries and baseline paths are only looked up by id.
+    PathMap boundaries, lane_paths, connector_paths;
+    {
+      auto l = rd.read("boundaries", {});
+      for (auto& r : l.rows) boundaries.emplace(r.fid, line_of(rd, l, r));
+    }
+    {
+      auto l = rd.read("baseline_paths", {"lane_fid", "lane_connector_fid"});
+      for (auto& r : l.rows) {
+        Cols c{rd, l, r};
+        const auto lane = c.opt_int("lane_fid"), conn = c.opt_int("lane_connector_fid");
+        if (!lane && !conn) c.fail("lane_fid", "and lane_connector_fid are both NULL");
+        auto& dst = lane ? lane_paths : connector_paths;
+        if (!dst.emplace(lane ? *lane : *conn, line_of(rd, l, r)).second)
+          c.fail(lane ? "lane_fid" : "lane_connector_fid", "names a lane (connector) that has another baseline path");
+      }
+    }
+    read_lanes(rd, boundaries, lane_paths);
+    read_lane_connectors(rd, boundaries, connector_paths);
+    read_roadblocks(rd);
+    read_area(rd, "intersections", intersections);
+    read_area(rd, "walkways", walkways);
+    read_area(rd, "crosswalks", crosswalks);
+    read_area(rd, "carpark_areas", carparks);
+    read_area(rd, "stop_polygons", stop_polygons);
+    lanes.finish();
+    connectors.finish();
+    roadblocks.finish();
+    rb_connectors.finish();
+
+    link_children(rd);
   }
 
   Map select(const std::vector<char>* pick_all, double x, double y, double r,
