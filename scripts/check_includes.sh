@@ -7,7 +7,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 declare -A RANK=([core]=0 [io]=1 [torchutil]=1 [geom]=1 [scene]=2 [world]=3 [data]=3 [model]=4 [train]=5
                  [eval]=6 [viz]=6 [infer]=7 [report]=8)
-KNOWN=" data->model "
+KNOWN=" "
 bad=0
 while IFS= read -r f; do
   rel=${f#src/}; rel=${rel#include/prix/}

@@ -17,7 +17,7 @@
 #include <vector>
 
 #include "prix/data/features.h"
-#include "prix/model/outputs.h"
+#include "prix/data/targets.h"
 #include "prix/scene/source.h"
 
 namespace prix::data {
@@ -33,7 +33,7 @@ struct Batch {
   std::vector<std::string> tokens;
   torch::Tensor camera;  // [B,3,H,W] (a [B,3,1,1] placeholder without camera features)
   torch::Tensor status;  // [B,8]
-  model::PrixTargets targets;
+  Targets targets;
 };
 
 class SceneDataset {

@@ -5,6 +5,8 @@
 
 #include <vector>
 
+#include "prix/data/targets.h"
+
 namespace prix::model {
 
 struct PrixOutputs {
@@ -21,11 +23,7 @@ struct PrixOutputs {
   std::vector<torch::Tensor> layer_scores;
 };
 
-struct PrixTargets {
-  torch::Tensor trajectory;        // [B,T,3] float
-  torch::Tensor agent_states;      // [B,A,5] float
-  torch::Tensor agent_labels;      // [B,A] bool or float (1 = valid vehicle)
-  torch::Tensor bev_semantic_map;  // [B,Hb,Wb] int64 class ids
-};
+// The training targets (built by the data loader, hence defined in data/targets.h).
+using PrixTargets = data::Targets;
 
 }  // namespace prix::model
