@@ -476,7 +476,6 @@ void road_obstacle(RoadKind& k) {
   }
   su.actors.push_back(make_ego(epath, s_e, v_e, rs.limit));
   const double kind_o = r.u();
-  Pose2 p = lane.pose(s_obs);
   auto at = [&](double ds, double lat) {
     Pose2 q = lane.pose(s_obs + ds);
     return Pose2{q.x - lat * std::sin(q.heading), q.y + lat * std::cos(q.heading), q.heading};
@@ -501,7 +500,6 @@ void road_obstacle(RoadKind& k) {
     add_static(su, AgentType::GenericObject, at(0.5, r.u(-0.5, 0.5)), r.u(0.8, 1.5), r.u(0.8, 1.5), r.u(0.4, 1.0));
     add_static(su, AgentType::TrafficCone, at(-2.5, 0.0), 0.4, 0.4, 0.75);
   }
-  (void)p;
 }
 
 // Pedestrians crossing on a crosswalk ahead.
