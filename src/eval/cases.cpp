@@ -353,13 +353,20 @@ std::shared_ptr<scene::Scene> parse_previous_frame(const Ctx& c, const json& j, 
   return prev;
 }
 
-NavsimCase parse_navsim(const json& j, const std::string& file) {
+// What every case starts with: its file, name (errors then name the case) and description.
+template <class Case>
+Ctx read_case_header(const json& j, const std::string& file, Case& out) {
   Ctx c{file, ""};
-  NavsimCase out;
   out.file = file;
   out.name = c.str(j, "name");
   c.where = "case '" + out.name + "': ";
   if (j.contains("description") && j["description"].is_string()) out.description = j["description"];
+  return c;
+}
+
+NavsimCase parse_navsim(const json& j, const std::string& file) {
+  NavsimCase out;
+  const Ctx c = read_case_header(j, file, out);
   scene::Scene& s = out.scene;
   // NAVSIM decides the scene type by the token's length (17 = synthetic); the default is an
   // "original" 16-hex-digit token derived from the name (FORMAT.md).
@@ -385,12 +392,8 @@ NavsimCase parse_navsim(const json& j, const std::string& file) {
 }
 
 NuscCase parse_nusc(const json& j, const std::string& file) {
-  Ctx c{file, ""};
   NuscCase out;
-  out.file = file;
-  out.name = c.str(j, "name");
-  c.where = "case '" + out.name + "': ";
-  if (j.contains("description") && j["description"].is_string()) out.description = j["description"];
+  const Ctx c = read_case_header(j, file, out);
   out.pred = c.pts(j, "pred");
   out.gt = c.pts(j, "gt");
   if (out.pred.size() != 6) c.fail("pred", "must hold 6 points");
