@@ -13,6 +13,7 @@
 #include <stdexcept>
 
 #include "../common/scratch.h"
+#include "../common/small_world.h"
 #include "prix/core/atomic_file.h"
 #include "prix/core/error.h"
 #include "prix/eval/drive_runner.h"
@@ -177,15 +178,7 @@ namespace {
 // `prix drive` killed with SIGKILL mid-run and resumed gives the uninterrupted run's bytes.
 TEST(DriveCli, KillNineAndResumeEqualsAnUninterruptedRun) {
   namespace fs = std::filesystem;
-  const std::string w = test_support::scratch_path("drive_kill_world");
-  fs::remove_all(w);
-  {
-    world::WorldConfig cfg;
-    cfg.render = false;
-    world::DatasetOptions d;
-    d.out = w, d.scenes = 40, d.seed = 9, d.progress = false;
-    world::generate_dataset(cfg, d);
-  }
+  const std::string w = test_support::unrendered_world("drive_kill_world", 40, 9);
   const std::string full = test_support::scratch_path("drive_kill_full"), cut = test_support::scratch_path("drive_kill_cut");
   fs::remove_all(full), fs::remove_all(cut);
   const std::string base = std::string(PRIX_BINARY) + " drive --data world:" + w +

@@ -8,6 +8,7 @@
 
 #include "../common/run_command.h"
 #include "../common/scratch.h"
+#include "../common/small_world.h"
 #include "prix/core/atomic_file.h"
 #include "prix/core/safetensors.h"
 #include "prix/world/dataset.h"
@@ -17,16 +18,7 @@ using namespace prix;
 using test_support::run_command;
 namespace fs = std::filesystem;
 
-std::string world(const std::string& name) {
-  const std::string dir = test_support::scratch_path(name);
-  fs::remove_all(dir);
-  world::WorldConfig cfg;
-  cfg.render = false;
-  world::DatasetOptions d;
-  d.out = dir, d.scenes = 6, d.seed = 5, d.progress = false;
-  world::generate_dataset(cfg, d);
-  return dir;
-}
+std::string world(const std::string& name) { return test_support::unrendered_world(name, 6, 5); }
 
 TEST(EvalCliRules, ASecondRunIntoAFolderInUseIsRefused) {
   const std::string w = world("rules_world"), out = test_support::scratch_path("rules_out");
